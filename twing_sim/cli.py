@@ -275,9 +275,43 @@ def _add_aero_group(commands) -> None:
         register(sub)
 
 
-#: Registrars of the top-level commands (later: trim, linearize, scenarios, run, sitl,
-#: replay).
-TOP_LEVEL_COMMANDS: list[Callable] = [_add_aero_group]
+def _add_trim_options(p: argparse.ArgumentParser) -> None:
+    _add_vehicle_source(p, allow_prop=False)
+    p.add_argument("--airspeed", type=finite_float, default=0.0, metavar="M_S",
+                   help="level-flight airspeed, m/s (0 or absent: hover)")
+    p.add_argument("--wind", type=finite_float, default=0.0, metavar="M_S",
+                   help="hover: steady crosswind normal to the wing (onto the belly), m/s")
+    p.add_argument("--altitude", type=finite_float, default=10.0, metavar="M",
+                   help="height above the NED origin, m (default 10)")
+    p.add_argument("--origin-altitude", type=finite_float, default=0.0, metavar="M",
+                   help="altitude of the NED origin above mean sea level, m (ISA)")
+    p.add_argument("--database", metavar="FILE",
+                   help="an aero database file (default: the cached one of --grid, built "
+                        "if missing)")
+    p.add_argument("--grid", default="medium", help="grid of the cached database")
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+
+
+def _add_trim(commands) -> None:
+    p = commands.add_parser(
+        "trim", help="trim the plant: hover (in a crosswind) or level flight",
+        description="Controls and attitude for still-air hover, crosswind hover (tilted into "
+                    "the wind) or level flight at --airspeed, from the aero database.")
+    _add_trim_options(p)
+    p.set_defaults(handler=_lazy("twing_sim.cli_trim", "run_trim"))
+
+
+def _add_linearize(commands) -> None:
+    p = commands.add_parser(
+        "linearize", help="linearise the plant about a trim point",
+        description="Numerical linearisation (12-state error dynamics) about the trim of "
+                    "'twing-sim trim'; A, B, labels and eigenvalues.")
+    _add_trim_options(p)
+    p.set_defaults(handler=_lazy("twing_sim.cli_trim", "run_linearize"))
+
+
+#: Registrars of the top-level commands.
+TOP_LEVEL_COMMANDS: list[Callable] = [_add_aero_group, _add_trim, _add_linearize]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -357,9 +357,11 @@ class Simulator:
         x[I_QUAT:I_QUAT + 4] = UPRIGHT_QUAT
         return x
 
-    def reset(self, initial_state: State | None = None) -> State:
+    def reset(self, initial_state: State | None = None, throttle=None) -> State:
         """Back to t = 0: ``initial_state`` (a State, broadcast over the batch) or standing on
-        the tail at rest; engines idle, the turbulence redrawn, logs cleared."""
+        the tail at rest; the engines' effective throttle at ``throttle`` ((n_prop,) or
+        (N, n_prop), default 0: idle; e.g. the trim throttle for a start in trimmed flight),
+        the turbulence redrawn, logs cleared."""
         n = self.n
         self._x = np.empty((n, STATE_SIZE))
         self._defl = np.zeros((n, self.n_surf))
@@ -379,6 +381,11 @@ class Simulator:
                 raise ValueError("reset: initial_state must be finite")
             normalize_quaternions(self._x, I_QUAT)
         self._thr = np.zeros((n, self.n_prop))
+        if throttle is not None:
+            th = np.asarray(throttle, dtype=float)
+            if not (np.all(np.isfinite(th)) and np.all((th >= 0.0) & (th <= 1.0))):
+                raise ValueError(f"reset: throttle must lie in 0..1, got {th.tolist()!r}")
+            self._thr[:] = np.broadcast_to(th, (n, self.n_prop))
         self._oot = np.zeros(n, dtype=np.int64)
         self.steps = 0
         self._broken = False

@@ -1,0 +1,91 @@
+"""The mixer: body-axis demands as six virtual inputs <-> the vehicle's actuators.
+
+Virtual inputs (``VIRTUAL_INPUTS``; differential = starboard - port, each side +- half):
+
+=================  ======================================  ==================================
+name               actuators                               acts about (hover / wing-borne)
+=================  ======================================  ==================================
+throttle_mean      both throttles                          thrust along body X
+throttle_diff      stbd - port throttle                    body Z (yaw in hover frame)
+elevon_sym         both elevons, trailing edge down +      body Y (pitch)
+elevon_diff        stbd - port elevon                      body X (the thrust axis / roll)
+rudder_sym         both rudders, trailing edge to port +   body Z
+rudder_diff        stbd - port rudder                      body X (small)
+=================  ======================================  ==================================
+
+Saturation: the throttle pair keeps its difference (attitude authority first) and shifts its
+mean into 0..1; then every actuator is clipped to its limits. ``mix`` reports which virtual
+inputs were limited, so the controllers can stop their integrators (no wind-up).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["VIRTUAL_INPUTS", "Mixer", "MixResult"]
+
+VIRTUAL_INPUTS = ("throttle_mean", "throttle_diff", "elevon_sym", "elevon_diff", "rudder_sym",
+                  "rudder_diff")
+
+
+@dataclass(frozen=True)
+class MixResult:
+    """Per-actuator commands (throttles 0..1, then deflections rad), the virtual inputs
+    actually applied, and which virtual inputs were limited."""
+
+    inputs: np.ndarray  # (n_u,)
+    applied: np.ndarray  # (6,)
+    saturated: np.ndarray  # (6,) bool
+
+
+@dataclass(frozen=True, eq=False)
+class Mixer:
+    """``matrix`` (n_u x 6): per-actuator inputs = matrix @ virtual inputs."""
+
+    matrix: np.ndarray
+    lower: np.ndarray  # (n_u,)
+    upper: np.ndarray  # (n_u,)
+    throttle_ports: tuple[int, int]  # (port, starboard) indices into the inputs
+
+    @classmethod
+    def from_model(cls, model) -> Mixer:
+        """From a ``twing_sim.trim.PlantModel`` (a twin with two elevons and two rudders)."""
+        names = model.surface_names
+        o = model.n_prop
+        port = [i for i, p in enumerate(model.propeller_names) if "port" in p]
+        stbd = [i for i, p in enumerate(model.propeller_names) if "port" not in p]
+        if len(port) != 1 or len(stbd) != 1:
+            raise ValueError(f"mixer: expected one port and one starboard propeller, got "
+                             f"{model.propeller_names}")
+        m = np.zeros((o + model.n_surf, 6))
+        m[port[0], 0], m[port[0], 1] = 1.0, -0.5
+        m[stbd[0], 0], m[stbd[0], 1] = 1.0, 0.5
+        for col, (p_name, s_name) in ((2, ("elevon_port", "elevon_starboard")),
+                                      (4, ("rudder_port", "rudder_starboard"))):
+            ip, is_ = o + names.index(p_name), o + names.index(s_name)
+            m[ip, col], m[ip, col + 1] = 1.0, -0.5
+            m[is_, col], m[is_, col + 1] = 1.0, 0.5
+        lower = np.concatenate([np.zeros(o), model.surface_limits_rad[:, 0]])
+        upper = np.concatenate([np.ones(o), model.surface_limits_rad[:, 1]])
+        return cls(m, lower, upper, (port[0], stbd[0]))
+
+    def to_virtual(self, inputs) -> np.ndarray:
+        """Per-actuator inputs -> the six virtual inputs (exact: the matrix is square)."""
+        return np.linalg.solve(self.matrix, np.asarray(inputs, dtype=float))
+
+    def mix(self, virtual) -> MixResult:
+        v = np.asarray(virtual, dtype=float)
+        u = self.matrix @ v
+        p, s = self.throttle_ports
+        lo, hi = self.lower, self.upper
+        # throttle: keep the difference, move the mean into range
+        diff = float(np.clip(u[s] - u[p], -(hi[s] - lo[s]), hi[s] - lo[s]))
+        mean = 0.5 * (u[p] + u[s])
+        mean = float(np.clip(mean, lo[p] + 0.5 * abs(diff), hi[p] - 0.5 * abs(diff)))
+        u[p], u[s] = mean - 0.5 * diff, mean + 0.5 * diff
+        clipped = np.clip(u, lo, hi)
+        applied = self.to_virtual(clipped)
+        saturated = np.abs(applied - v) > 1e-9
+        return MixResult(clipped, applied, saturated)

@@ -1,0 +1,264 @@
+"""Run a scenario: plant + designed controller + set-points + faults -> metrics and a verdict.
+
+``run_scenario(scenario, database=None, seed=None, ...)``: builds the Simulator (the
+scenario's wind, dt; ground friction slip speed >= 15 dt so contact is stable at the step),
+designs the controller from the plant's trim + linearisation, starts from the scenario's
+initial condition (a trimmed hover / level flight with a bumpless controller start, or
+standing on the tail), then per controller update: the estimate (the true state; during a
+``gps`` dropout the position is dead-reckoned from the velocity), the set-point, the
+controller's commands, the faults (an engine out idles its throttle; a stuck or floating
+surface is frozen in the servo model), and after the landing start a touchdown idles the
+engines. A diverged plant ends the run (recorded, never raised). Returns a ``ScenarioResult``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from controllers.flight import CruiseController, FlightReference, TransitionController
+from controllers.hover import HoverController, HoverReference
+from scenarios.metrics import MetricResult, RunRecord, evaluate
+from scenarios.spec import Scenario, load_scenario
+from twing_sim.actuators import FAULT_FLOATING, FAULT_STUCK
+from twing_sim.quaternion import quat_to_matrix
+from twing_sim.simulator import Commands, SimulationDiverged, Simulator, State
+from twing_sim.trim import PlantModel, trim_hover, trim_level
+from twing_sim.wind import Gust, WindParams
+
+__all__ = ["ScenarioResult", "run_scenario"]
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioResult:
+    scenario: Scenario
+    passed: bool
+    metrics: dict[str, MetricResult]
+    seconds: float  # wall-clock time of the flight (the loop)
+    sim_seconds: float
+    setup_seconds: float  # loading the database, trim and the controller design
+    record: RunRecord
+    simulator: Simulator
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.sim_seconds / self.seconds if self.seconds > 0 else math.inf
+
+    def to_json(self) -> dict:
+        return {"scenario": self.scenario.name, "passed": self.passed,
+                "metrics": {k: m.to_json() for k, m in self.metrics.items()},
+                "seconds": self.seconds, "sim_seconds": self.sim_seconds,
+                "realtime_factor": self.realtime_factor, "setup_seconds": self.setup_seconds,
+                "diverged": self.record.diverged}
+
+
+def _wind_params(sc: Scenario) -> WindParams:
+    gusts = [Gust(g.start_s, g.duration_s, g.peak_ned_mps) for g in sc.wind.gusts]
+    return WindParams.from_config(steady_ned_mps=sc.wind.steady_ned_mps, gusts=gusts,
+                                  turbulence=sc.wind.turbulence)
+
+
+def _reference_at(sc: Scenario, t: float):
+    """(position or None, velocity feed-forward, heading, airspeed) at t: linear between the
+    set-points, held after the last."""
+    refs = sc.reference
+    j = int(np.searchsorted([r.t_s for r in refs], t, side="right")) - 1
+    a = refs[max(j, 0)]
+    b = refs[min(j + 1, len(refs) - 1)]
+    if j < 0 or b is a or b.t_s <= a.t_s:
+        w, span = 0.0, math.inf
+    else:
+        span = b.t_s - a.t_s
+        w = (t - a.t_s) / span
+    heading = a.heading_rad + w * (b.heading_rad - a.heading_rad)
+    speed = a.airspeed_mps + w * (b.airspeed_mps - a.airspeed_mps)
+    if a.position_ned_m is None:
+        return None, np.zeros(3), heading, speed
+    pa = np.array(a.position_ned_m)
+    pb = pa if b.position_ned_m is None else np.array(b.position_ned_m)
+    vel = (pb - pa) / span if math.isfinite(span) else np.zeros(3)
+    return pa + w * (pb - pa), vel, heading, speed
+
+
+def _controller(sc: Scenario, model: PlantModel, vehicle, dt_c: float):
+    if sc.controller == "hover":
+        return HoverController.design(model, vehicle, dt_c)
+    if sc.controller == "cruise":
+        return CruiseController.design(model, vehicle, dt_c)
+    return TransitionController.design(model, vehicle, dt_c)
+
+
+def _initial(sc: Scenario, sim: Simulator, model: PlantModel):
+    """(initial State, trim inputs or None, trim tilt)."""
+    ini = sc.initial
+    wind = np.array(sc.wind.steady_ned_mps)
+    hover_trim = trim_hover(model, wind, psi_rad=ini.heading_rad,
+                            altitude_m=-ini.position_ned_m[2])
+    if ini.kind == "ground":
+        return sim.reset(), None, hover_trim.tilt_into_wind_rad
+    start_wind = wind if ini.trim_in_wind else np.zeros(3)
+    if ini.kind == "hover-trim":
+        trim = hover_trim if ini.trim_in_wind else trim_hover(
+            model, start_wind, psi_rad=ini.heading_rad, altitude_m=-ini.position_ned_m[2])
+    else:
+        trim = trim_level(model, ini.airspeed_mps, psi_rad=ini.heading_rad,
+                          wind_ned_mps=start_wind, altitude_m=-ini.position_ned_m[2])
+    n = model.n_prop
+    x = trim.state
+    state = State(0.0, np.array(ini.position_ned_m), x[3:6], x[6:10], np.zeros(3),
+                  np.zeros(n), trim.inputs[n:])
+    return sim.reset(state, throttle=trim.inputs[:n]), trim.inputs, hover_trim.tilt_into_wind_rad
+
+
+def _reference_object(sc: Scenario, t: float, state: State):
+    pos, vel, heading, speed = _reference_at(sc, t)
+    if sc.controller == "hover":
+        return HoverReference(pos if pos is not None else state.position_ned_m, heading, vel)
+    down = float(pos[2]) if pos is not None else float(sc.initial.position_ned_m[2])
+    return FlightReference(speed, heading, down, None if speed > 0.0 else pos)
+
+
+def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | None = None,
+                 progress=None) -> ScenarioResult:
+    """Run ``scenario`` (a Scenario, a shipped name or a file); ``database`` overrides the
+    cached database of the scenario's grid; ``seed`` the scenario's seed."""
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    t_start = time.perf_counter()
+    sim = Simulator.from_vehicle(sc.vehicle, dt=sc.dt_s, seed=sc.seed if seed is None else seed,
+                                 database=database, wind=_wind_params(sc),
+                                 ground_slip_speed_mps=max(0.02, 15.0 * sc.dt_s))
+    model = PlantModel.from_simulator(sim)
+    k = sc.steps_per_update
+    dt_c = k * sc.dt_s
+    controller = _controller(sc, model, sim.vehicle, dt_c)
+    state, trim_inputs, trim_tilt = _initial(sc, sim, model)
+    if trim_inputs is not None:
+        controller.match(state, _reference_object(sc, 0.0, state), trim_inputs)
+    n_updates = int(math.ceil(sc.duration_s / dt_c - 1e-9))
+    setup_seconds = time.perf_counter() - t_start
+    t_loop = time.perf_counter()
+    rows, refs, inputs, ref_speed, ref_heading = [], [], [], [], []
+    diverged, touchdown = None, None
+    feet = sim.ground.foot_position_body_m
+    ground_z = sim.ground.ground_z_ned_m
+    est_pos = np.array(state.position_ned_m)
+    lo, hi = controller_limits(model)
+    for i in range(n_updates):
+        t = i * dt_c
+        x = np.concatenate([state.position_ned_m, state.velocity_ned_mps,
+                            state.quat_body_to_ned_wxyz, state.omega_body_radps])
+        rows.append(x)
+        est_pos = _estimate_position(sc, t, dt_c, state, est_pos)
+        estimate = State(t, est_pos, state.velocity_ned_mps, state.quat_body_to_ned_wxyz,
+                         state.omega_body_radps, state.rpm, state.surface_deflection_rad)
+        ref = _reference_object(sc, t, state)
+        cmd = controller.update(t, estimate, ref)
+        refs.append(_ref_position(ref))
+        ref_speed.append(getattr(ref, "airspeed_mps", 0.0))
+        ref_heading.append(ref.heading_rad)
+        cmd = _apply_faults(sc, sim, t, cmd)
+        _notify(sc, sim, controller, t)
+        height = _lowest_foot_height(x, feet, ground_z)
+        landing = sc.landing_start_s is not None and t >= sc.landing_start_s
+        if landing and touchdown is None and height <= 0.01:
+            touchdown = i
+        if touchdown is not None:
+            cmd = Commands()
+        inputs.append(np.concatenate([np.broadcast_to(cmd.throttle, (model.n_prop,)),
+                                      np.broadcast_to(cmd.surfaces_rad, (model.n_surf,))]))
+        try:
+            state = sim.run(k, cmd)
+        except SimulationDiverged as exc:
+            diverged = str(exc)
+            break
+        if progress is not None:
+            progress(i + 1, n_updates)
+    seconds = time.perf_counter() - t_loop
+    record = _record(sim, sc, rows, refs, (ref_speed, ref_heading), inputs, lo, hi, trim_tilt,
+                     diverged, touchdown, k, model)
+    metrics = evaluate(record, sc.metrics)
+    return ScenarioResult(sc, all(m.passed for m in metrics.values()), metrics, seconds,
+                          len(rows) * dt_c, setup_seconds, record, sim)
+
+
+def controller_limits(model: PlantModel) -> tuple[np.ndarray, np.ndarray]:
+    lim = model.surface_limits_rad
+    return (np.concatenate([np.zeros(model.n_prop), lim[:, 0]]),
+            np.concatenate([np.ones(model.n_prop), lim[:, 1]]))
+
+
+def _estimate_position(sc: Scenario, t: float, dt_c: float, state: State,
+                       previous: np.ndarray) -> np.ndarray:
+    for f in sc.faults:
+        if f.kind == "sensor-dropout" and f.start_s <= t < f.end_s:
+            return previous + np.asarray(state.velocity_ned_mps) * dt_c
+    return np.array(state.position_ned_m, dtype=float)
+
+
+def _apply_faults(sc: Scenario, sim: Simulator, t: float, cmd: Commands) -> Commands:
+    throttle = None
+    for f in sc.faults:
+        active = f.start_s <= t < f.end_s
+        if f.kind == "engine-out" and active:
+            if throttle is None:
+                throttle = np.array(np.broadcast_to(cmd.throttle, (sim.n_prop,)))
+            throttle[sim.vehicle.propeller_names.index(f.target)] = 0.0
+        elif f.kind in ("actuator-stuck", "actuator-floating"):
+            j = sim.vehicle.surface_names.index(f.target)
+            code = FAULT_STUCK if f.kind == "actuator-stuck" else FAULT_FLOATING
+            sim.actuator_fault[:, j] = code if active else 0
+    return cmd if throttle is None else Commands(throttle=throttle, surfaces_rad=cmd.surfaces_rad)
+
+
+#: Delay of an engine's failure flag (ESC telemetry at 50 Hz) to the controller, s.
+ENGINE_FAILURE_REPORT_DELAY_S = 0.02
+
+
+def _notify(sc: Scenario, sim: Simulator, controller, t: float) -> None:
+    for f in sc.faults:
+        if f.kind == "engine-out" and f.start_s + ENGINE_FAILURE_REPORT_DELAY_S <= t < f.end_s \
+                and hasattr(controller, "notify_engine_failure"):
+            controller.notify_engine_failure(sim.vehicle.propeller_names.index(f.target))
+
+
+def _ref_position(ref) -> np.ndarray:
+    if isinstance(ref, HoverReference):
+        return np.asarray(ref.position_ned_m, dtype=float)
+    pos = ref.position_ned_m
+    return np.array([np.nan, np.nan, ref.down_m]) if pos is None else np.asarray(pos, float)
+
+
+def _lowest_foot_height(x: np.ndarray, feet: np.ndarray, ground_z: float) -> float:
+    r = quat_to_matrix(x[6:10])
+    z = x[2] + feet @ r[2]
+    return float(ground_z - np.max(z))
+
+
+def _record(sim, sc, rows, refs, ref_speed_heading, inputs, lo, hi, trim_tilt, diverged,
+            touchdown, k, model) -> RunRecord:
+    x = np.array(rows).reshape(-1, 13)
+    n = len(x)
+    log = sim.log()
+    wind = log["wind_ned_mps"]
+    idx = np.clip(np.arange(n) * k, 0, max(len(wind) - 1, 0))
+    w = wind[idx] if len(wind) else np.zeros((n, 3))
+    u = np.array(inputs).reshape(-1, model.n_prop + model.n_surf)[:n]
+    r = quat_to_matrix(x[:, 6:10]) if n else np.zeros((0, 3, 3))
+    heights = sim.ground.ground_z_ned_m - np.max(
+        x[:, 2:3] + np.einsum("fj,nj->nf", sim.ground.foot_position_body_m, r[:, 2, :]), axis=1) \
+        if n else np.zeros(0)
+    return RunRecord(t_s=np.arange(n) * k * sc.dt_s, position_ned_m=x[:, 0:3],
+                     velocity_ned_mps=x[:, 3:6], quat_body_to_ned_wxyz=x[:, 6:10],
+                     omega_body_radps=x[:, 10:13],
+                     airspeed_mps=np.linalg.norm(x[:, 3:6] - w, axis=1),
+                     reference_position_ned_m=np.array(refs).reshape(-1, 3)[:n],
+                     reference_airspeed_mps=np.array(ref_speed_heading[0])[:n],
+                     reference_heading_rad=np.array(ref_speed_heading[1])[:n],
+                     inputs=u, at_limit=(u <= lo + 1e-6) | (u >= hi - 1e-6),
+                     input_labels=model.input_labels, ground_height_m=heights,
+                     trim_tilt_rad=float(trim_tilt), diverged=diverged,
+                     touchdown_index=touchdown)
