@@ -198,7 +198,7 @@ def design_hover_schedule(model: PlantModel, vehicle, winds_mps=(0.0, 2.0, 4.0, 
 
 def design_flight_schedule(model: PlantModel, vehicle,
                            airspeeds_mps=(0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.5, 15.0, 17.5,
-                                          20.0, 22.5, 25.0, 27.5, 30.0, 32.5, 35.0),
+                                          20.0, 22.5, 25.0, 27.5, 30.0, 32.5),
                            weights: FlightWeights = FlightWeights(),
                            altitude_m: float = 30.0) -> Schedule:
     """Level-flight designs (heading 0) along the airspeeds, hover (V = 0) included: the
@@ -218,7 +218,11 @@ def design_flight_schedule(model: PlantModel, vehicle,
             trim = _as_level(trim)
         else:
             trim = trim_level(model, speed, altitude_m=altitude_m, guess=guess)
-        guess = [trim.tilt_y_rad, trim.tilt_z_rad, float(np.mean(trim.inputs[:model.n_prop])),
+        if not trim.converged or trim.saturated:
+            raise ValueError(f"flight schedule: no clean level trim at {speed:g} m/s (residual "
+                             f"{trim.residual:.3g}, saturated {trim.saturated})")
+        # the next guess in level-flight coordinates: tilt_y = pitch above the horizon
+        guess = [trim.pitch_from_horizontal_rad, 0.0, float(np.mean(trim.inputs[:model.n_prop])),
                  *mixer.to_virtual(trim.inputs)[[2, 3, 4]]]
         points.append(design_point(model, mixer, trim, tau, psi_rad=0.0, kept=kept,
                                    integrated=(2, 1), q_diag=q, r_diag=r, schedule_value=speed))
