@@ -275,9 +275,26 @@ def _add_aero_group(commands) -> None:
         register(sub)
 
 
-#: Registrars of the top-level commands (later: trim, linearize, scenarios, run, sitl,
-#: replay).
-TOP_LEVEL_COMMANDS: list[Callable] = [_add_aero_group]
+def _add_replay(commands) -> None:
+    p = commands.add_parser(
+        "replay", help="a flight log or .rrd in the rerun viewer",
+        description="Convert a flight log (Parquet) to a rerun .rrd recording, or open one "
+                    "in the rerun viewer.")
+    p.add_argument("file", metavar="LOG_OR_RRD", help="a flight log (.parquet) or an .rrd")
+    p.add_argument("--save", metavar="FILE.rrd", help="write the .rrd here (default: beside "
+                   "the log, and open the viewer)")
+    p.add_argument("--web", action="store_true", help="open rerun's web viewer")
+    p.add_argument("--spawn", action="store_true", help="open rerun's native viewer")
+    p.add_argument("--vehicle", metavar="NAME|FILE", help="the vehicle (default: the log's)")
+    p.add_argument("--database", metavar="FILE", help="an aero database (.nc): adds thrust")
+    p.add_argument("--vehicle-index", type=int_at_least(0), default=0, metavar="I",
+                   help="the vehicle of a batch log (default 0)")
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    p.set_defaults(handler=_lazy("twing_sim.cli_replay", "run_replay"))
+
+
+#: Registrars of the top-level commands (later: trim, linearize, scenarios, run, sitl).
+TOP_LEVEL_COMMANDS: list[Callable] = [_add_aero_group, _add_replay]
 
 
 def build_parser() -> argparse.ArgumentParser:
