@@ -338,7 +338,7 @@ class LiveRecorder:
             raise ValueError("LiveRecorder.record needs a Simulator with record=True")
         if sim.steps == self.rows:
             return 0
-        return self.append({k: a[self.rows:] for k, a in sim.log().items()})
+        return self.append(sim.log(start=self.rows))
 
     def close(self) -> Path:
         """Flush, finish the file and move it to ``path``."""

@@ -483,11 +483,19 @@ class Simulator:
                 np.empty((k, n, s)), np.empty((k, n, 3)), np.empty((k, n, 3)),
                 np.empty((k, n, 3)), np.empty((k, n), dtype=np.int64))
 
-    def log(self) -> dict[str, np.ndarray]:
+    def log(self, start: int = 0) -> dict[str, np.ndarray]:
         """The flight log since the last reset: one row per step (t_s at the step's end,
         state after it, aero loads at its start, wind held over it, out-of-table lookups
-        in it (0..4)). Leading axes (steps, N), or (steps,) without a batch."""
-        chunks = self._log if self._log else [self._log_arrays(0)]
+        in it (0..4)). Leading axes (steps, N), or (steps,) without a batch. ``start``: only
+        the rows from that one on (0-based), at a cost of the rows returned, not of the
+        whole log (a live recorder polls the new rows)."""
+        chunks, rows = [], self.steps if self.record else 0
+        for chunk in reversed(self._log):
+            if rows <= start:
+                break
+            rows -= len(chunk[0])
+            chunks.append(chunk if rows >= start else tuple(a[start - rows:] for a in chunk))
+        chunks = chunks[::-1] or [self._log_arrays(0)]
         out = {key: np.concatenate([c[j] for c in chunks]) for j, key in enumerate(_LOG_KEYS)}
         if self.single:
             out = {key: a[:, 0] for key, a in out.items()}

@@ -1,0 +1,109 @@
+"""Cost of rerun replay (twing_sim.replay): live recording during a run, and converting a log.
+
+The run: one vehicle, 30 s of simulated time at dt = 4 ms (7,500 steps), stepped one
+``sim.step(commands)`` at a time by a closed loop as ``twing-sim run`` does (a proportional
+climb-rate hold on the throttle, so it hovers about where it lifted off), recording the log
+in memory. "Live" adds a ``LiveRecorder`` whose ``record(sim)`` runs every N steps
+(``--every``, default 250 and 1000 = 1 s and 4 s of sim time) and is closed at the end (the
+.rrd is complete). A record call costs about a fixed 5 ms (one ``send_columns`` per entity)
+plus little per row, so the overhead falls with N. The overhead is (live - plain) / plain,
+the medians of ``--repeats`` interleaved runs of each; the issue's target is <= 20 %.
+Then the conversion of a 60 s log (``log_to_rrd``), with and without the
+thrust lookup. The database is the test suite's (``aero_cache.test_database()``) unless
+``--db FILE``. Prints a table, then one JSON line.
+
+    python benchmarks/bench_replay.py [--db FILE] [--every N] [--repeats N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from twing_sim import aero_cache
+from twing_sim.replay import LiveRecorder, log_to_rrd
+from twing_sim.simulator import Commands, Simulator
+
+DT = 0.004
+RUN_S = 30.0
+HOVER_THROTTLE = 0.57
+CLIMB_GAIN_PER_MPS = 0.1
+
+
+def _fly(sim: Simulator, steps: int, recorder: LiveRecorder | None, every: int) -> float:
+    """A climb-rate hold flown step by step; returns the wall-clock seconds."""
+    sim.reset()
+    surfaces = np.zeros(sim.n_surf)
+    t0 = time.perf_counter()
+    state = sim.state()
+    for k in range(steps):
+        climb = -state.velocity_ned_mps[2]
+        thr = float(np.clip(HOVER_THROTTLE - CLIMB_GAIN_PER_MPS * (climb - 0.2 * (k < 500)),
+                            0.0, 1.0))
+        state = sim.step(Commands(throttle=np.full(sim.n_prop, thr), surfaces_rad=surfaces))
+        if recorder is not None and (k + 1) % every == 0:
+            recorder.record(sim)
+    if recorder is not None:
+        recorder.record(sim)
+        recorder.close()
+    return time.perf_counter() - t0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--db", type=Path, help="aero database (default: the test database)")
+    ap.add_argument("--every", default="250,1000",
+                    help="steps between live records (comma-separated: one figure each)")
+    ap.add_argument("--repeats", type=int, default=3, help="runs of each kind (median)")
+    args = ap.parse_args()
+    db = args.db or aero_cache.test_database()
+    sim = Simulator.from_vehicle("twing", database=db, seed=0, dt=DT)
+    steps = int(round(RUN_S / DT))
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        _fly(sim, 10, LiveRecorder(tmp / "warm.rrd", sim.vehicle), 5)  # compile, import
+        every = [int(e) for e in args.every.split(",")]
+        plain, live = [], {e: [] for e in every}
+        for r in range(args.repeats):
+            plain.append(_fly(sim, steps, None, 1))
+            for e in every:
+                live[e].append(_fly(sim, steps, LiveRecorder(tmp / f"live{e}_{r}.rrd",
+                                                             sim.vehicle), e))
+        size = (tmp / f"live{every[0]}_0.rrd").stat().st_size
+        t_plain = statistics.median(plain)
+        t_live = {e: statistics.median(v) for e, v in live.items()}
+        sim.reset()
+        sim.run(int(round(60.0 / DT)), Commands(throttle=[HOVER_THROTTLE] * sim.n_prop))
+        log = sim.log()
+        conv = {}
+        for name, database in (("no_thrust", None), ("thrust", db)):
+            t0 = time.perf_counter()
+            log_to_rrd(log, sim.vehicle, tmp / f"conv_{name}.rrd", database=database)
+            conv[name] = time.perf_counter() - t0
+    print(f"rerun replay, {RUN_S:g} s run at dt = {DT * 1e3:g} ms ({steps} steps, step by "
+          f"step), median of {args.repeats}")
+    print(f"  plain run                       {t_plain:8.3f} s  ({steps / t_plain:,.0f} steps/s)")
+    figures = {"run_plain_s": round(t_plain, 4)}
+    for e, t in t_live.items():
+        overhead = (t - t_plain) / t_plain
+        print(f"  live, record every {e:>5} steps  {t:8.3f} s  overhead {100 * overhead:5.1f} % "
+              "(target <= 20 %)")
+        figures[f"run_live_every{e}_s"] = round(t, 4)
+        figures[f"live_overhead_every{e}_fraction"] = round(overhead, 4)
+    print(f"  live .rrd of the run            {size / 1e6:8.1f} MB")
+    print(f"  convert a 60 s log              {conv['no_thrust']:8.3f} s  "
+          f"(with thrust lookup {conv['thrust']:.3f} s)")
+    figures.update(live_rrd_bytes=size, convert_60s_log_s=round(conv["no_thrust"], 4),
+                   convert_60s_log_with_thrust_s=round(conv["thrust"], 4))
+    print(json.dumps({"benchmark": "replay", "figures": figures, "peer": None}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

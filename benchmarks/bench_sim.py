@@ -1,0 +1,139 @@
+"""Simulator step throughput (twing_sim.Simulator) beside JSBSim's c172x, in the same run.
+
+Peer: the JSBSim Python package (``pip install '.[bench]'``), its shipped Cessna 172
+``c172x`` (``jsbsim.get_default_root_dir()``), trimmed in level flight at 3,000 ft and
+100 kt, engine running, stepped by ``fdm.run()`` (one call per step, dt = 1/120 s) and
+still flying at the end (``altitude_ft_after``).
+twing-sim: the ``twing`` vehicle on an aero database (``--db FILE``, default the test
+suite's, coarse grid: the lookup cost per step is the same multilinear interpolation on
+any grid), hovering 50 m up in a 5 m/s wind with moderate Dryden turbulence at dt = 4 ms,
+throttle 0.57, elevons and rudders deflected (every control table is read): full aero
+lookup, engines, actuators, wind, ground check, every step recorded in the log. Ways
+of stepping: one ``sim.step(commands)`` per step from Python (what a closed loop in Python
+pays); ``sim.run(n)`` (steps inside one compiled call); a batch of 1,024 vehicles through
+``run(n)`` (numba threads: ``NUMBA_NUM_THREADS``). Each block restarts from the same state.
+Targets (issue 5): single ``step()`` >= 1.0 x JSBSim's steps per second; batch of 1,024
+>= 300,000 vehicle-steps per second. Prints a table, then one JSON line (``"peer"`` is
+null when jsbsim is not installed).
+
+    python benchmarks/bench_sim.py [--db FILE] [--seconds S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import numba as nb
+import numpy as np
+from _timing import seconds_per_call
+
+from twing_sim import aero_cache
+from twing_sim.simulator import Commands, Simulator
+from twing_sim.wind import WindParams
+
+DT = 0.004
+BATCH = 1024
+HOVER_THROTTLE = 0.57
+SURFACES_RAD = (0.05, -0.05, 0.03, -0.03)
+
+
+def _jsbsim(seconds: float) -> dict | None:
+    """The c172x's fdm.run() calls per second, or None without the jsbsim package."""
+    try:
+        import jsbsim  # noqa: PLC0415 (optional peer)
+    except ImportError:
+        return None
+    jsbsim.FGJSBBase().debug_lvl = 0  # no start-up banner on stdout
+    fdm = jsbsim.FGFDMExec(jsbsim.get_default_root_dir())
+    fdm.load_model("c172x")
+    for key, value in (("ic/h-sl-ft", 3000.0), ("ic/vc-kts", 100.0), ("ic/gamma-deg", 0.0)):
+        fdm[key] = value
+    fdm.run_ic()
+    fdm["propulsion/set-running"] = -1
+    fdm["fcs/throttle-cmd-norm"] = 0.8
+    fdm["fcs/mixture-cmd-norm"] = 0.87
+    fdm["simulation/do_simple_trim"] = 1  # then it flies on, trimmed (a reset loses the trim)
+
+    def block(k: int) -> None:
+        run = fdm.run
+        for _ in range(k):
+            run()
+
+    rate = 1.0 / seconds_per_call(block, seconds)
+    return {"name": "JSBSim", "version": jsbsim.__version__, "model": "c172x",
+            "dt_s": fdm.get_delta_t(), "steps_per_s": round(rate, 1),
+            "altitude_ft_after": round(float(fdm["position/h-sl-ft"]), 1)}
+
+
+def _sim(db: Path, batch: int | None) -> tuple[Simulator, object]:
+    n = 1 if batch is None else batch
+    wind = WindParams.from_config(speed_mps=5.0, direction_from_deg=270.0,
+                                  turbulence="moderate", batch=n)
+    sim = Simulator.from_vehicle("twing", batch=batch, dt=DT, seed=0, database=db, wind=wind)
+    start = sim.state()
+    pos = np.array(start.position_ned_m, dtype=float)
+    pos[..., 2] -= 50.0
+    return sim, dataclasses.replace(start, position_ned_m=pos)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--db", type=Path, help="aero database (default: the test database)")
+    ap.add_argument("--seconds", type=float, default=2.0, help="timing budget per figure")
+    args = ap.parse_args()
+    db = args.db or aero_cache.test_database()
+    peer = _jsbsim(args.seconds)
+    sim, start = _sim(db, None)
+    n_prop = sim.n_prop
+    cmd = Commands(throttle=[HOVER_THROTTLE] * n_prop, surfaces_rad=SURFACES_RAD)
+
+    def stepping(k: int) -> None:
+        sim.reset(start)
+        step = sim.step
+        for _ in range(k):
+            step(cmd)
+
+    def running(k: int) -> None:
+        sim.reset(start)
+        sim.run(k, cmd)
+
+    stepping(2)
+    running(2)  # compiled already (numba cache), warm
+    step_rate = 1.0 / seconds_per_call(stepping, args.seconds)
+    run_rate = 1.0 / seconds_per_call(running, args.seconds)
+    bsim, bstart = _sim(db, BATCH)
+
+    def batch_running(k: int) -> None:
+        bsim.reset(bstart)
+        bsim.run(k, cmd)
+
+    batch_running(2)
+    batch_rate = BATCH / seconds_per_call(batch_running, args.seconds)
+    figures = {"single_step_steps_per_s": round(step_rate, 1),
+               "single_run_steps_per_s": round(run_rate, 1),
+               f"batch{BATCH}_run_vehicle_steps_per_s": round(batch_rate, 1),
+               "numba_threads": nb.get_num_threads()}
+    if peer is not None:
+        figures["single_step_vs_jsbsim_ratio"] = round(step_rate / peer["steps_per_s"], 3)
+        figures["single_run_vs_jsbsim_ratio"] = round(run_rate / peer["steps_per_s"], 3)
+    print(f"Simulator throughput, twing at dt = {DT * 1e3:g} ms, hover in wind + turbulence "
+          f"(numba threads: {nb.get_num_threads()})")
+    print(f"  {'case':<44}{'steps/s':>14}{'vs JSBSim':>11}")
+    ref = peer["steps_per_s"] if peer else None
+    for label, rate in ((f"JSBSim {peer['version']} c172x fdm.run()" if peer else
+                         "JSBSim (not installed)", ref),
+                        ("twing-sim sim.step(cmd), one vehicle", step_rate),
+                        ("twing-sim sim.run(n), one vehicle", run_rate),
+                        (f"twing-sim run(n), batch {BATCH} (vehicle-steps)", batch_rate)):
+        ratio = f"{rate / ref:>10.2f}x" if ref and rate else f"{'-':>11}"
+        print(f"  {label:<44}{rate or float('nan'):>14,.0f}{ratio}")
+    print(f"  targets: sim.step >= 1.0 x JSBSim; batch {BATCH} >= 300,000 vehicle-steps/s")
+    print(json.dumps({"benchmark": "sim", "figures": figures, "peer": peer}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
