@@ -3,11 +3,14 @@
 The run: one vehicle, 30 s of simulated time at dt = 4 ms (7,500 steps), stepped one
 ``sim.step(commands)`` at a time by a closed loop as ``twing-sim run`` does (a proportional
 climb-rate hold on the throttle, so it hovers about where it lifted off), recording the log
-in memory. "Live" adds a ``LiveRecorder`` whose ``record(sim)`` runs every N steps
+in memory and saving it as Parquet at the end (``--log``; an .rrd is never the only record
+of a run, DESIGN.md). "Live" adds a ``LiveRecorder`` whose ``record(sim)`` runs every N steps
 (``--every``, default 250 and 1000 = 1 s and 4 s of sim time) and is closed at the end (the
 .rrd is complete). A record call costs about a fixed 5 ms (one ``send_columns`` per entity)
-plus little per row, so the overhead falls with N. The overhead is (live - plain) / plain,
-the medians of ``--repeats`` interleaved runs of each; the issue's target is <= 20 %.
+plus little per row, so the overhead falls with N. The overhead is (live - plain) / plain in
+process CPU time (every thread, rerun's file writer included; wall-clock is shown too but on
+a shared machine it is mostly noise), the medians of ``--repeats`` interleaved runs of each;
+the issue's target is <= 20 %.
 Then the conversion of a 60 s log (``log_to_rrd``), with and without the
 thrust lookup. The database is the test suite's (``aero_cache.test_database()``) unless
 ``--db FILE``. Prints a table, then one JSON line.
@@ -36,11 +39,12 @@ HOVER_THROTTLE = 0.57
 CLIMB_GAIN_PER_MPS = 0.1
 
 
-def _fly(sim: Simulator, steps: int, recorder: LiveRecorder | None, every: int) -> float:
-    """A climb-rate hold flown step by step; returns the wall-clock seconds."""
+def _fly(sim: Simulator, steps: int, recorder: LiveRecorder | None, every: int,
+         log_path: Path) -> tuple[float, float]:
+    """A climb-rate hold flown step by step, its log saved: (wall-clock s, process CPU s)."""
     sim.reset()
     surfaces = np.zeros(sim.n_surf)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     state = sim.state()
     for k in range(steps):
         climb = -state.velocity_ned_mps[2]
@@ -52,7 +56,8 @@ def _fly(sim: Simulator, steps: int, recorder: LiveRecorder | None, every: int) 
     if recorder is not None:
         recorder.record(sim)
         recorder.close()
-    return time.perf_counter() - t0
+    sim.save_log(log_path)  # an .rrd is never the only record of a run (DESIGN.md)
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def main() -> int:
@@ -67,17 +72,20 @@ def main() -> int:
     steps = int(round(RUN_S / DT))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        _fly(sim, 10, LiveRecorder(tmp / "warm.rrd", sim.vehicle), 5)  # compile, import
+        _fly(sim, 10, LiveRecorder(tmp / "warm.rrd", sim.vehicle), 5, tmp / "log.parquet")
         every = [int(e) for e in args.every.split(",")]
         plain, live = [], {e: [] for e in every}
         for r in range(args.repeats):
-            plain.append(_fly(sim, steps, None, 1))
+            plain.append(_fly(sim, steps, None, 1, tmp / "log.parquet"))
             for e in every:
                 live[e].append(_fly(sim, steps, LiveRecorder(tmp / f"live{e}_{r}.rrd",
-                                                             sim.vehicle), e))
+                                                             sim.vehicle), e,
+                                  tmp / "log.parquet"))
         size = (tmp / f"live{every[0]}_0.rrd").stat().st_size
-        t_plain = statistics.median(plain)
-        t_live = {e: statistics.median(v) for e, v in live.items()}
+        cpu_plain = statistics.median(c for _, c in plain)
+        t_plain = statistics.median(w for w, _ in plain)
+        t_live = {e: statistics.median(w for w, _ in v) for e, v in live.items()}
+        cpu_live = {e: statistics.median(c for _, c in v) for e, v in live.items()}
         sim.reset()
         sim.run(int(round(60.0 / DT)), Commands(throttle=[HOVER_THROTTLE] * sim.n_prop))
         log = sim.log()
@@ -88,14 +96,19 @@ def main() -> int:
             conv[name] = time.perf_counter() - t0
     print(f"rerun replay, {RUN_S:g} s run at dt = {DT * 1e3:g} ms ({steps} steps, step by "
           f"step), median of {args.repeats}")
-    print(f"  plain run                       {t_plain:8.3f} s  ({steps / t_plain:,.0f} steps/s)")
-    figures = {"run_plain_s": round(t_plain, 4)}
+    print(f"  {'':<32}{'wall s':>9}{'CPU s':>9}{'CPU overhead':>14}")
+    print(f"  {'plain run':<32}{t_plain:9.3f}{cpu_plain:9.3f}{'':>14}  "
+          f"({steps / t_plain:,.0f} steps/s)")
+    figures = {"run_plain_s": round(t_plain, 4), "run_plain_cpu_s": round(cpu_plain, 4)}
     for e, t in t_live.items():
-        overhead = (t - t_plain) / t_plain
-        print(f"  live, record every {e:>5} steps  {t:8.3f} s  overhead {100 * overhead:5.1f} % "
-              "(target <= 20 %)")
+        overhead = (cpu_live[e] - cpu_plain) / cpu_plain
+        print(f"  {f'live, record every {e} steps':<32}{t:9.3f}{cpu_live[e]:9.3f}"
+              f"{100 * overhead:13.1f}%  (wall {100 * (t - t_plain) / t_plain:+.1f} %)")
         figures[f"run_live_every{e}_s"] = round(t, 4)
+        figures[f"run_live_every{e}_cpu_s"] = round(cpu_live[e], 4)
         figures[f"live_overhead_every{e}_fraction"] = round(overhead, 4)
+    print("  overhead: process CPU time (all threads, rerun's writer included), the less noisy "
+          "measure on a shared machine; target <= 20 %")
     print(f"  live .rrd of the run            {size / 1e6:8.1f} MB")
     print(f"  convert a 60 s log              {conv['no_thrust']:8.3f} s  "
           f"(with thrust lookup {conv['thrust']:.3f} s)")

@@ -78,7 +78,6 @@ def test_round_trip_log_to_rrd_reads_back_equal(flight, db, tmp_path):
     for ent in temporal:
         assert len(rrd[ent]["sim_time"]) == STEPS, ent
         np.testing.assert_array_equal(rrd[ent]["sim_time"], t_ns)
-        np.testing.assert_array_equal(rrd[ent]["step"], np.arange(STEPS))
 
     def plot(name):
         return rrd[f"plots/{name}"]["Scalars:scalars"].reshape(STEPS, -1)
@@ -268,3 +267,16 @@ def test_rerun_is_imported_by_replay_only():
                  for p in (root / d).rglob("*.py")
                  if "import rerun" in p.read_text() or "from rerun" in p.read_text()}
     assert importers == {"twing_sim/replay.py"}
+
+
+def test_simulator_log_start_is_the_tail(db):
+    """``Simulator.log(start)`` (what LiveRecorder polls) equals ``log()[start:]`` across
+    the chunks that run() calls of different lengths leave."""
+    sim = Simulator.from_vehicle("twing", database=db, seed=0)
+    for k in (5, 1, 7, 13):
+        sim.run(k, Commands(throttle=[0.6, 0.6]))
+    full = sim.log()
+    for start in (0, 3, 5, 6, 12, 25, 26, 40):
+        part = sim.log(start=start)
+        for key, a in full.items():
+            np.testing.assert_array_equal(part[key], a[start:], err_msg=f"{key} from {start}")

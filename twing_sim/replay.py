@@ -9,8 +9,7 @@ every N steps, or ``append(log_chunk)``); ``read_rrd(path)`` reads one back with
 reader (``rerun.chunk.RrdReader``); ``open_viewer(path)`` shows one. A batch log shows one
 vehicle (``vehicle_index``).
 
-Timelines: ``sim_time`` (a duration: the log's ``t_s``, rerun stores integer nanoseconds)
-and ``step`` (the log's row, counted from the first recorded row, 0-based).
+Timeline: ``sim_time``, a duration: the log's ``t_s`` (rerun stores integer nanoseconds).
 
 Entities (world frame ENU, ``RIGHT_HAND_Z_UP``; see :mod:`twing_sim.replay_model` for the
 NED -> ENU conversion and the xyzw quaternion order):
@@ -164,6 +163,9 @@ class _Logger:
             rec.log(path, rr.Mesh3D(vertex_positions=part.vertices_m,
                                     triangle_indices=part.triangles, albedo_factor=part.color,
                                     face_rendering=double), static=True)
+        for c in m.controls:  # static hinge point; the rotation about it is per step
+            rec.log(f"world/vehicle/controls/{c.name}",
+                    rr.Transform3D.from_fields(translation=c.hinge_point_m), static=True)
         g = np.arange(-10.0, 10.5, 1.0)
         lines = [np.array([[a, g[0], 0.0], [a, g[-1], 0.0]]) for a in g] \
             + [np.array([[g[0], a, 0.0], [g[-1], a, 0.0]]) for a in g]
@@ -218,8 +220,7 @@ class _Logger:
         n = len(t)
         if n == 0:
             return 0
-        idx = [rr.TimeColumn("step", sequence=np.arange(self.rows, self.rows + n)),
-               rr.TimeColumn("sim_time", duration=t)]
+        idx = [rr.TimeColumn("sim_time", duration=t)]
         series = self.series(log)
         for key, values in series.items():
             rec.send_columns(f"plots/{key}", indexes=idx,
@@ -228,12 +229,11 @@ class _Logger:
         rec.send_columns("world/vehicle", indexes=idx, columns=rr.Transform3D.columns(
             translation=pos, quaternion=quat_body_to_enu_xyzw(log["quat_body_to_ned_wxyz"])))
         defl = log["surface_deflection_rad"]
-        for c in self.model.controls:
+        for c in self.model.controls:  # the hinge point is static (see _static)
             half = 0.5 * defl[:, c.index]
             quat = np.hstack([np.sin(half)[:, None] * c.hinge_axis, np.cos(half)[:, None]])
             rec.send_columns(f"world/vehicle/controls/{c.name}", indexes=idx,
-                             columns=rr.Transform3D.columns(
-                                 translation=np.tile(c.hinge_point_m, (n, 1)), quaternion=quat))
+                             columns=rr.Transform3D.columns(quaternion=quat))
         scale = self.force_scale_m_per_N
         rec.send_columns("world/vehicle/aero_force", indexes=idx, columns=rr.Arrows3D.columns(
             origins=np.zeros((n, 3)), vectors=_f32(scale * log["aero_force_body_N"])))
@@ -268,7 +268,6 @@ class _Logger:
             take = np.unique(np.linspace(0, upto - 1, min(upto, TRAIL_POINTS)).astype(int))
             strips.append(self.trail[take])
         self.rec.send_columns("world/trajectory", indexes=[
-            rr.TimeColumn("step", sequence=self.rows + np.asarray(keys)),
             rr.TimeColumn("sim_time", duration=t[keys])],
             columns=rr.LineStrips3D.columns(strips=strips).partition([1] * len(strips)))
 
@@ -389,9 +388,9 @@ def _flatten(col) -> tuple[np.ndarray, np.ndarray]:
 
 def read_rrd(path) -> dict[str, dict[str, np.ndarray]]:
     """The recording in an ``.rrd`` file, read with ``rerun.chunk.RrdReader``: per entity
-    path, its columns (``sim_time`` in ns, ``step``, and each component as
-    ``Archetype:field``) as numpy arrays, rows sorted by ``step`` (static entities: their
-    one row). A component's array is (rows, k) when every row has k values, else flat."""
+    path, its columns (``sim_time`` in ns and each component as ``Archetype:field``) as
+    numpy arrays, temporal rows sorted by ``sim_time`` (static components: their one row).
+    A component's array is (rows, k) when every row has k values, else flat."""
     from rerun.chunk import RrdReader  # noqa: PLC0415
 
     parts: dict[str, dict[str, list]] = {}
@@ -411,8 +410,8 @@ def read_rrd(path) -> dict[str, dict[str, np.ndarray]]:
             if len(lengths) and np.all(lengths == lengths[0]) and lengths[0] > 1:
                 values = values.reshape(len(lengths), -1)
             table[name] = values
-        if "step" in table:
-            order = np.argsort(table["step"], kind="stable")
+        if "sim_time" in table:
+            order = np.argsort(table["sim_time"], kind="stable")
             table = {k: v[order] if len(v) == len(order) else v for k, v in table.items()}
         out[ent] = table
     return out
