@@ -7,7 +7,8 @@ in memory and saving it as Parquet at the end (``--log``; an .rrd is never the o
 of a run, DESIGN.md). "Live" adds a ``LiveRecorder`` whose ``record(sim)`` runs every N steps
 (``--every``, default 250 and 1000 = 1 s and 4 s of sim time) and is closed at the end (the
 .rrd is complete). A record call costs about a fixed 5 ms (one ``send_columns`` per entity)
-plus little per row, so the overhead falls with N. The overhead is (live - plain) / plain in
+plus ~10 us per step (rerun's writer thread included), so the overhead falls with N.
+The overhead is (live - plain) / plain in
 process CPU time (every thread, rerun's file writer included; wall-clock is shown too but on
 a shared machine it is mostly noise), the medians of ``--repeats`` interleaved runs of each;
 the issue's target is <= 20 %.
