@@ -126,9 +126,11 @@ class SimulationDiverged(FloatingPointError):
 
 # --------------------------------------------------------------------------- kernel
 @nb.njit(cache=True)
-def _stage_loads(xs, wind, th, td, defl, origin_alt, rho0_inv, tables, ground, mom_per, rb,
-                 scr, oot, k):
-    """Loads at the stage state ``xs`` and its derivative into ``k`` (all vehicles)."""
+def _stage_loads(xs, wind, th, td, defl, origin_alt, rho0_inv, tables, ground, mom_per, var,
+                 rb, scr, oot, k):
+    """Loads at the stage state ``xs`` and its derivative into ``k`` (all vehicles).
+    ``var`` (N, 5): per vehicle (aero scale, 1 / mass scale, CG offset body x, y, z m), see
+    ``Simulator.set_variation``."""
     (V, al, be, p, q, r, ratio, pos, vel, quat, om, fa, ma, fg, mg, feet_f, ft, mt, h, rpm_s,
      pow_s) = scr
     feet, gk, gc, gmu, gz, vslip = ground
@@ -156,15 +158,23 @@ def _stage_loads(xs, wind, th, td, defl, origin_alt, rho0_inv, tables, ground, m
     ground_contact_kernel(pos, vel, quat, om, feet, gk, gc, gmu, gz, vslip, fg, mg, feet_f)
     rotor_momentum_body(rpm_s, mom_per, h)
     for i in range(xs.shape[0]):
+        a, s_inv, dx, dy, dz = var[i, 0], var[i, 1], var[i, 2], var[i, 3], var[i, 4]
+        fx, fy, fz = a * fa[i, 0], a * fa[i, 1], a * fa[i, 2]
+        # about the shifted CG: M - d x F; mass scale s: external loads and h over s
+        ft[i, 0] = (fx + fg[i, 0]) * s_inv
+        ft[i, 1] = (fy + fg[i, 1]) * s_inv
+        ft[i, 2] = (fz + fg[i, 2]) * s_inv
+        mt[i, 0] = (a * ma[i, 0] - (dy * fz - dz * fy) + mg[i, 0]) * s_inv
+        mt[i, 1] = (a * ma[i, 1] - (dz * fx - dx * fz) + mg[i, 1]) * s_inv
+        mt[i, 2] = (a * ma[i, 2] - (dx * fy - dy * fx) + mg[i, 2]) * s_inv
         for j in range(3):
-            ft[i, j] = fa[i, j] + fg[i, j]
-            mt[i, j] = ma[i, j] + mg[i, j]
+            h[i, j] *= s_inv
     derivatives(xs, ft, mt, h, rb, k)
 
 
 @nb.njit(cache=True)
 def _run_kernel(n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fault, rb, eng,
-                mom_per, act, tables, w_mean, w_diff, rho0_inv, origin_alt, ground, wind_p,
+                mom_per, var, act, tables, w_mean, w_diff, rho0_inv, origin_alt, ground, wind_p,
                 wind_s, logs):
     """Advance all vehicles ``n_steps`` steps (see the module docstring). Returns
     (steps done, bad vehicle, bad state column); (n_steps, -1, -1) when all stayed finite."""
@@ -206,8 +216,8 @@ def _run_kernel(n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fa
                 a += w_mean[j] * thr[i, j]
                 b += w_diff[j] * thr[i, j]
             th[i], td[i] = a, b
-        _stage_loads(x, wind, th, td, defl, origin_alt, rho0_inv, tables, ground, mom_per, rb,
-                     scr, oot, k1)
+        _stage_loads(x, wind, th, td, defl, origin_alt, rho0_inv, tables, ground, mom_per, var,
+                     rb, scr, oot, k1)
         if recording:
             for i in range(n):
                 for j in range(3):
@@ -215,13 +225,13 @@ def _run_kernel(n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fa
                     log_m[s, i, j] = ma[i, j]
         rk4_stage(x, k1, half, xs)
         _stage_loads(xs, wind, th, td, defl, origin_alt, rho0_inv, tables, ground, mom_per,
-                     rb, scr, oot, k2)
+                     var, rb, scr, oot, k2)
         rk4_stage(x, k2, half, xs)
         _stage_loads(xs, wind, th, td, defl, origin_alt, rho0_inv, tables, ground, mom_per,
-                     rb, scr, oot, k3)
+                     var, rb, scr, oot, k3)
         rk4_stage(x, k3, dt, xs)
         _stage_loads(xs, wind, th, td, defl, origin_alt, rho0_inv, tables, ground, mom_per,
-                     rb, scr, oot, k4)
+                     var, rb, scr, oot, k4)
         rk4_combine(x, k1, k2, k3, k4, dt, xn)
         normalize_quaternions(xn, I_QUAT)
         for i in range(n):
@@ -249,7 +259,7 @@ def _run_kernel(n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fa
 
 @nb.njit(cache=True, parallel=True)
 def _run_parallel(n_chunks, n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fault,
-                  rb, eng, mom_per, act, tables, w_mean, w_diff, rho0_inv, origin_alt, ground,
+                  rb, eng, mom_per, var, act, tables, w_mean, w_diff, rho0_inv, origin_alt, ground,
                   wind_p, wind_s, logs, result):
     """``_run_kernel`` on ``n_chunks`` contiguous groups of vehicles in parallel (the same
     per-vehicle arithmetic, so the same results bit for bit); ``result`` (n_chunks, 3) gets
@@ -267,7 +277,7 @@ def _run_parallel(n_chunks, n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_
               l6[:, a:b], l7[:, a:b], l8[:, a:b], l9[:, a:b], l10[:, a:b])
         steps, i, j = _run_kernel(n_steps, step0, t0, dt, x[a:b], thr[a:b], defl[a:b],
                                   rpm[a:b], oot[a:b], cmd_t[a:b], cmd_s[a:b], fault[a:b], rb,
-                                  eng, mom_per, act, tables, w_mean, w_diff, rho0_inv,
+                                  eng, mom_per, var[a:b], act, tables, w_mean, w_diff, rho0_inv,
                                   origin_alt, ground, wp, ws, lg)
         result[c, 0] = steps
         result[c, 1] = i + a if i >= 0 else -1
@@ -286,6 +296,11 @@ class Simulator:
     ``parallel`` (default: from ``PARALLEL_MIN_BATCH`` vehicles on) splits the batch over the
     numba threads (same results bit for bit). If a vehicle diverges in a parallel run, the
     other groups of vehicles may have gone further: the simulator must be reset.
+
+    Variation (domain randomisation, per vehicle, :meth:`set_variation`): ``mass_scale``
+    (mass and inertia together), ``aero_scale`` (the looked-up aero-propulsive loads),
+    ``cg_offset_m`` (body FRD, m). The defaults leave the arithmetic bit for bit unchanged.
+    Front ends that step every few microseconds use :meth:`step_arrays` / :attr:`state_array`.
     """
 
     def __init__(self, vehicle, tables: AeroTables, *, batch: int | None = None,
@@ -293,7 +308,8 @@ class Simulator:
                  record: bool = True, origin_altitude_m: float = 0.0,
                  ground_slip_speed_mps: float = 0.02,
                  throttle_time_constant_s: float | None = None,
-                 parallel: bool | None = None) -> None:
+                 parallel: bool | None = None, mass_scale=1.0, aero_scale=1.0,
+                 cg_offset_m=(0.0, 0.0, 0.0)) -> None:
         if batch is not None and (isinstance(batch, bool) or int(batch) != batch or batch < 1):
             raise ValueError(f"batch = {batch!r}: must be None or an int >= 1")
         if not (dt > 0.0 and math.isfinite(dt)):
@@ -325,6 +341,9 @@ class Simulator:
                          rows=rows)
         self.parallel = self.n >= PARALLEL_MIN_BATCH if parallel is None else bool(parallel)
         self.actuator_fault = np.zeros((self.n, self.n_surf), dtype=np.int64)
+        self.variation = np.zeros((self.n, 5))
+        self.set_variation(mass_scale=mass_scale, aero_scale=aero_scale, cg_offset_m=cg_offset_m)
+        self._fast: tuple | None = None
         self._first_reset = True
         self.reset()
 
@@ -447,7 +466,8 @@ class Simulator:
             args = (k, self.steps, self.t0, self.dt, self._x, self._thr, self._defl,
                     self._rpm, self._oot, cmd_t, cmd_s, self.actuator_fault,
                     self.rigid_body.kernel_args(), self.engines.kernel_args(),
-                    self.engines.rotor_momentum_per_radps, self.actuators.kernel_args(),
+                    self.engines.rotor_momentum_per_radps, self.variation,
+                    self.actuators.kernel_args(),
                     self.tables.kernel_tables, self.tables._w_mean, self.tables._w_diff,
                     1.0 / self.tables.density_kgpm3, self.origin_altitude_m, ground, wind_p,
                     wind_s, logs)
@@ -503,3 +523,142 @@ class Simulator:
         return save_log(log, path, {"vehicle": self.vehicle.name,
                                     "vehicle_hash": self.vehicle.hash, "dt_s": self.dt,
                                     "database": str(self.tables.attrs.get("vehicle_hash", ""))})
+
+    # ----------------------------------------------------------------- fast path (front ends)
+    def set_variation(self, *, mass_scale=None, aero_scale=None, cg_offset_m=None,
+                      index=None) -> None:
+        """Per-vehicle variation of the vehicles ``index`` (default all; scalars or one value
+        per indexed vehicle; None keeps the current value). ``mass_scale`` s > 0 multiplies
+        mass and inertia (uniform density): applied exactly, as the external loads and rotor
+        momentum over s (J dω/dt = M - ω × (J ω + h) is homogeneous in J, M, h). ``aero_scale``
+        > 0 multiplies the looked-up aero-propulsive force and moment. ``cg_offset_m`` (3,)
+        body m moves the CG: the aero moment becomes M - d × F (the feet and the inertia stay
+        as tabulated about the nominal CG)."""
+        rows = slice(None) if index is None else np.asarray(index, dtype=np.int64)
+        for name, value, col in (("mass_scale", mass_scale, 1), ("aero_scale", aero_scale, 0)):
+            if value is None:
+                continue
+            v = np.asarray(value, dtype=float)
+            if not np.all(np.isfinite(v) & (v > 0.0)):
+                raise ValueError(f"set_variation: {name} = {v.tolist()!r} must be finite > 0")
+            self.variation[rows, col] = 1.0 / v if col == 1 else v
+        if cg_offset_m is not None:
+            d = np.asarray(cg_offset_m, dtype=float)
+            if d.shape[-1:] != (3,) or not np.all(np.isfinite(d)):
+                raise ValueError(f"set_variation: cg_offset_m = {d.tolist()!r} must be finite, "
+                                 "(3,) or (k, 3) m")
+            self.variation[rows, 2:5] = d
+
+    def set_wind_params(self, params: WindParams) -> None:
+        """Replace the wind parameters (same batch) from the next step on; the turbulence
+        states and streams are kept (``reset_vehicles`` redraws them)."""
+        if params.batch != self.n:
+            raise ValueError(f"wind: batch {params.batch} for a simulator of {self.n} vehicles")
+        self.wind.params = params
+
+    def reset_vehicles(self, index, state_rows: np.ndarray, *, throttle=0.0,
+                       deflection_rad=0.0, seed=None) -> None:
+        """Restart only the vehicles ``index`` (k,) from ``state_rows`` (k, 13) (quaternion
+        renormalised) with effective throttle ``throttle`` and deflections (broadcast to
+        (k, n_prop) / (k, n_surf)); their turbulence is redrawn, from restarted streams
+        when ``seed`` (k seeds) is given. The clock, the log and the other vehicles go on:
+        this is what a vector env's per-episode reset needs."""
+        idx = np.atleast_1d(np.asarray(index, dtype=np.int64))
+        rows = np.array(np.broadcast_to(state_rows, (len(idx), STATE_SIZE)), dtype=float)
+        if not np.all(np.isfinite(rows)):
+            raise ValueError("reset_vehicles: state_rows must be finite")
+        normalize_quaternions(rows, I_QUAT)
+        self._x[idx] = rows
+        self._thr[idx] = np.broadcast_to(throttle, (len(idx), self.n_prop))
+        self._defl[idx] = np.broadcast_to(deflection_rad, (len(idx), self.n_surf))
+        self._oot[idx] = 0
+        mask = np.zeros(self.n, dtype=bool)
+        mask[idx] = True
+        self.wind.reset(seed=seed, mask=mask)
+        rpm = self._initial_rpm()
+        self._rpm[idx] = rpm[idx]
+
+    @property
+    def state_array(self) -> np.ndarray:
+        """(N, 13) read-only view of the live state (position, velocity NED, quaternion
+        body→NED wxyz, body rates; ``rigid_body`` column order), updated in place by every
+        step: copy it to keep a value."""
+        view = self._x.view()
+        view.flags.writeable = False
+        return view
+
+    def _fast_args(self) -> tuple:
+        gp, wp = self.ground, self.wind.params
+        ground = (gp.foot_position_body_m, gp.stiffness_Npm, gp.damping_Nspm,
+                  gp.friction_coefficient, gp.ground_z_ned_m, gp.slip_speed_mps)
+        wind_p = (wp.steady_ned_mps, wp.gust_start_s, wp.gust_duration_s, wp.gust_hold_s,
+                  wp.gust_peak_ned_mps, wp.w20_mps, wp.airspeed_floor_mps, wp.altitude_floor_m,
+                  self.wind.ground_z_ned_m)
+        blocks = self.wind.blocks
+        wind_s = (self.wind.state, blocks.buffer, blocks.cursor, self.wind.turbulence_ned_mps)
+        cmd_t, cmd_s = np.zeros((self.n, self.n_prop)), np.zeros((self.n, self.n_surf))
+        tail = (self.t0, self.dt, self._x, self._thr, self._defl, self._rpm, self._oot, cmd_t,
+                cmd_s, self.actuator_fault, self.rigid_body.kernel_args(),
+                self.engines.kernel_args(), self.engines.rotor_momentum_per_radps,
+                self.variation, self.actuators.kernel_args(), self.tables.kernel_tables,
+                self.tables._w_mean, self.tables._w_diff, 1.0 / self.tables.density_kgpm3,
+                self.origin_altitude_m, ground, wind_p, wind_s)
+        chunks = min(self.n, 4 * nb.get_num_threads())
+        result, logs = np.zeros((chunks, 3), dtype=np.int64), self._log_arrays(0)
+        head, end = ((chunks, 0, 0), (logs, result)) if self.parallel else ((0, 0), (logs,))
+        kernel = _compiled(_run_parallel if self.parallel else _run_kernel,
+                           head + tail + end)
+        return self._x, wp, cmd_t, cmd_s, tail, result, logs, kernel
+
+    def step_arrays(self, throttle, surfaces_rad, n_steps: int = 1) -> None:
+        """``n_steps`` steps with commands ``throttle`` (N, n_prop) and ``surfaces_rad``
+        (N, n_surf) (or anything that broadcasts to them), like ``run`` bit for bit but
+        without ``Commands`` validation or a ``State``: read :attr:`state_array`. The kernel
+        arguments are cached (rebuilt after ``reset`` or ``set_wind_params``)."""
+        fast = self._fast
+        if fast is None or fast[0] is not self._x or fast[1] is not self.wind.params:
+            fast = self._fast = self._fast_args()
+        _, _, cmd_t, cmd_s, tail, result, no_logs, kernel = fast
+        if self._broken:
+            raise RuntimeError("a parallel run diverged: reset() the simulator first")
+        cmd_t[...] = throttle
+        cmd_s[...] = surfaces_rad
+        blocks = self.wind.blocks
+        done = 0
+        while done < n_steps:
+            cursor = int(blocks.cursor.max())
+            if cursor >= blocks.rows // 2:
+                blocks.refill()
+                cursor = int(blocks.cursor.max())
+            k = min(n_steps - done, blocks.rows - 1 - cursor)
+            logs = self._log_arrays(k) if self.record else no_logs
+            if self.parallel:
+                kernel(len(result), k, self.steps, *tail, logs, result)
+                bad = np.flatnonzero(result[:, 1] >= 0)
+                if len(bad):
+                    self._broken = True
+                    steps, bad_i, bad_j = (int(v) for v in result[bad[np.argmin(
+                        result[bad, 0])]])
+                else:
+                    steps, bad_i = k, -1
+            else:
+                steps, bad_i, bad_j = kernel(k, self.steps, *tail, logs)
+            if self.record and steps:
+                self._log.append(tuple(a[:steps] for a in logs))
+            self.steps += steps
+            done += steps
+            if bad_i >= 0:
+                raise SimulationDiverged(self.steps + 1, int(bad_i), QUANTITIES[bad_j],
+                                         self.t0 + (self.steps + 1) * self.dt)
+
+
+def _compiled(dispatcher, args: tuple):
+    """The compiled entry of ``dispatcher`` for the types of ``args`` (compiled first when
+    new): calling it skips numba's per-call type dispatch (~8 us for the kernel's nested
+    tuples); the caller must keep passing arguments of exactly these types. Falls back to
+    the dispatcher itself where numba does not expose the entry."""
+    sig = tuple(nb.typeof(a) for a in args)
+    if sig not in dispatcher.overloads:
+        dispatcher.compile(sig)
+    entry = getattr(dispatcher.overloads.get(sig), "entry_point", None)
+    return dispatcher if entry is None else entry
