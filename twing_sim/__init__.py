@@ -2,6 +2,8 @@
 
 Kept light: importing ``twing_sim`` loads nothing heavy; ``twing_sim.vehicle`` reads vehicle files.
 ``Simulator``, ``Commands`` and ``State`` (:mod:`twing_sim.simulator`) load on first access.
+With gymnasium installed, importing ``twing_sim`` registers the envs' ids (``twing_sim.envs``:
+string entry points; only gymnasium itself is imported).
 """
 
 from typing import Any
@@ -18,3 +20,15 @@ def __getattr__(name: str) -> Any:  # PEP 562 lazy exports
 
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _register_gymnasium_envs() -> None:
+    import importlib.util
+
+    if importlib.util.find_spec("gymnasium") is not None:
+        from twing_sim.envs import register_envs
+
+        register_envs()
+
+
+_register_gymnasium_envs()

@@ -583,9 +583,17 @@ class Simulator:
         """(N, 13) read-only view of the live state (position, velocity NED, quaternion
         body→NED wxyz, body rates; ``rigid_body`` column order), updated in place by every
         step: copy it to keep a value."""
-        view = self._x.view()
-        view.flags.writeable = False
-        return view
+        return _read_only(self._x)
+
+    @property
+    def throttle_array(self) -> np.ndarray:
+        """(N, n_prop) read-only view of the effective (lagged) throttle, live."""
+        return _read_only(self._thr)
+
+    @property
+    def deflection_array(self) -> np.ndarray:
+        """(N, n_surf) read-only view of the surface deflections (rad), live."""
+        return _read_only(self._defl)
 
     def _fast_args(self) -> tuple:
         gp, wp = self.ground, self.wind.params
@@ -606,7 +614,7 @@ class Simulator:
         chunks = min(self.n, 4 * nb.get_num_threads())
         result, logs = np.zeros((chunks, 3), dtype=np.int64), self._log_arrays(0)
         head, end = ((chunks, 0, 0), (logs, result)) if self.parallel else ((0, 0), (logs,))
-        kernel = _compiled(_run_parallel if self.parallel else _run_kernel,
+        kernel = compiled_entry(_run_parallel if self.parallel else _run_kernel,
                            head + tail + end)
         return self._x, wp, cmd_t, cmd_s, tail, result, logs, kernel
 
@@ -652,7 +660,7 @@ class Simulator:
                                          self.t0 + (self.steps + 1) * self.dt)
 
 
-def _compiled(dispatcher, args: tuple):
+def compiled_entry(dispatcher, args: tuple):
     """The compiled entry of ``dispatcher`` for the types of ``args`` (compiled first when
     new): calling it skips numba's per-call type dispatch (~8 us for the kernel's nested
     tuples); the caller must keep passing arguments of exactly these types. Falls back to
@@ -662,3 +670,9 @@ def _compiled(dispatcher, args: tuple):
         dispatcher.compile(sig)
     entry = getattr(dispatcher.overloads.get(sig), "entry_point", None)
     return dispatcher if entry is None else entry
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    view = a.view()
+    view.flags.writeable = False
+    return view
