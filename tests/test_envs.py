@@ -205,9 +205,8 @@ def test_record_path_writes_the_flight_log(db, tmp_path):
     env.reset(seed=1)
     for _ in range(50):
         env.step(np.zeros(4, np.float32))
-    log = load_log(path)
-    log = log[0] if isinstance(log, tuple) else log
-    assert len(log["t_s"]) == 50
+    log, meta = load_log(path)
+    assert len(log["t_s"]) == 50 and meta["vehicle"] == "twing"
 
 
 def test_mass_randomisation_changes_the_physics(db):

@@ -20,8 +20,17 @@ from twing_sim.envs.hover import HoverEnv, spaces, split_options
 from twing_sim.envs.transition import TransitionEnv
 
 TASKS = {"hover": HoverEnv, "transition": TransitionEnv}
-#: from this many sub-envs on the batch is split over the numba threads
+#: from this many sub-envs on, with at least PARALLEL_MIN_THREADS numba threads, the batch is
+#: split over the threads; on 2 threads of a shared 2-core machine the split measured 5x
+#: slower than one thread (7.8 vs 1.6 ms per step of 256), so fewer threads stay serial
 PARALLEL_MIN_ENVS = 64
+PARALLEL_MIN_THREADS = 4
+
+
+def _parallel(num_envs: int) -> bool:
+    import numba
+
+    return num_envs >= PARALLEL_MIN_ENVS and numba.get_num_threads() >= PARALLEL_MIN_THREADS
 
 
 class TwingVectorEnv(VectorEnv):
@@ -47,8 +56,8 @@ class TwingVectorEnv(VectorEnv):
         self.core = EnvCore(single.TASK, self.num_envs, database=database,
                             randomisation=rand, limits=limits or Limits(),
                             episode_length_s=episode_length_s or single.EPISODE_LENGTH_S,
-                            parallel=(self.num_envs >= PARALLEL_MIN_ENVS if parallel is None
-                                      else parallel), **rest)
+                            parallel=_parallel(self.num_envs) if parallel is None
+                            else parallel, **rest)
         self.single_observation_space, self.single_action_space = spaces(self.core)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
