@@ -8,6 +8,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -228,7 +229,7 @@ def test_mass_randomisation_changes_the_physics(db):
 @pytest.mark.slow
 def test_short_training_improves_return(db):
     pytest.importorskip("stable_baselines3")
-    sys.path.insert(0, "examples")
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
     from train_hover import train_and_evaluate
 
     result = train_and_evaluate(total_timesteps=60_000, n_envs=16, database=db,

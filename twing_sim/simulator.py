@@ -484,16 +484,20 @@ class Simulator:
                     steps, bad_i, bad_j = k, -1, -1
             else:
                 steps, bad_i, bad_j = (int(v) for v in _run_kernel(*args))
-            if self.record and steps:
-                self._log.append(tuple(a[:steps] for a in logs))
-            self.steps += steps
-            done += steps
-            if bad_i >= 0:
-                raise SimulationDiverged(self.steps + 1, int(bad_i), QUANTITIES[bad_j],
-                                         self.t0 + (self.steps + 1) * self.dt)
+            done += self._account(steps, bad_i, bad_j, logs)
             if int(blocks.cursor.max()) >= blocks.rows // 2:
                 blocks.refill()
         return self.state()
+
+    def _account(self, steps: int, bad_i: int, bad_j: int, logs: tuple) -> int:
+        """After a kernel call: keep its log rows, count its steps, raise on divergence."""
+        if self.record and steps:
+            self._log.append(tuple(a[:steps] for a in logs))
+        self.steps += steps
+        if bad_i >= 0:
+            raise SimulationDiverged(self.steps + 1, int(bad_i), QUANTITIES[bad_j],
+                                     self.t0 + (self.steps + 1) * self.dt)
+        return steps
 
     # ----------------------------------------------------------------- log
     def _log_arrays(self, k: int) -> tuple:
@@ -648,16 +652,10 @@ class Simulator:
                     steps, bad_i, bad_j = (int(v) for v in result[bad[np.argmin(
                         result[bad, 0])]])
                 else:
-                    steps, bad_i = k, -1
+                    steps, bad_i, bad_j = k, -1, -1
             else:
                 steps, bad_i, bad_j = kernel(k, self.steps, *tail, logs)
-            if self.record and steps:
-                self._log.append(tuple(a[:steps] for a in logs))
-            self.steps += steps
-            done += steps
-            if bad_i >= 0:
-                raise SimulationDiverged(self.steps + 1, int(bad_i), QUANTITIES[bad_j],
-                                         self.t0 + (self.steps + 1) * self.dt)
+            done += self._account(steps, bad_i, bad_j, logs)
 
 
 def compiled_entry(dispatcher, args: tuple):
