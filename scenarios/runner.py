@@ -123,14 +123,23 @@ def _reference_object(sc: Scenario, t: float, state: State):
 
 
 def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | None = None,
-                 progress=None) -> ScenarioResult:
+                 progress=None, live=None, live_every_s: float = 4.0,
+                 plant_options: dict | None = None) -> ScenarioResult:
     """Run ``scenario`` (a Scenario, a shipped name or a file); ``database`` overrides the
-    cached database of the scenario's grid; ``seed`` the scenario's seed."""
+    cached database of the scenario's grid; ``seed`` the scenario's seed; ``progress(i, n)``
+    after each update; ``live(sim)`` every ``live_every_s`` of sim time and at the end (a
+    rerun ``LiveRecorder.record``); ``plant_options`` go to the Simulator (``mass_scale``,
+    ``aero_scale``, ... for robustness sweeps)."""
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     t_start = time.perf_counter()
+    if database is None:
+        from twing_sim import aero_cache
+
+        database = aero_cache.load_or_build(sc.vehicle, grid=sc.database_grid)
     sim = Simulator.from_vehicle(sc.vehicle, dt=sc.dt_s, seed=sc.seed if seed is None else seed,
                                  database=database, wind=_wind_params(sc),
-                                 ground_slip_speed_mps=max(0.02, 15.0 * sc.dt_s))
+                                 ground_slip_speed_mps=max(0.02, 15.0 * sc.dt_s),
+                                 **(plant_options or {}))
     model = PlantModel.from_simulator(sim)
     k = sc.steps_per_update
     dt_c = k * sc.dt_s
@@ -147,6 +156,7 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
     ground_z = sim.ground.ground_z_ned_m
     est_pos = np.array(state.position_ned_m)
     lo, hi = controller_limits(model)
+    live_every = max(1, round(live_every_s / dt_c))
     for i in range(n_updates):
         t = i * dt_c
         x = np.concatenate([state.position_ned_m, state.velocity_ned_mps,
@@ -171,18 +181,30 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
         inputs.append(np.concatenate([np.broadcast_to(cmd.throttle, (model.n_prop,)),
                                       np.broadcast_to(cmd.surfaces_rad, (model.n_surf,))]))
         try:
-            state = sim.run(k, cmd)
+            sim.step_arrays(cmd.throttle, cmd.surfaces_rad, k)
+            state = _live_state(sim, t + dt_c)
         except SimulationDiverged as exc:
             diverged = str(exc)
             break
         if progress is not None:
             progress(i + 1, n_updates)
+        if live is not None and (i + 1) % live_every == 0:
+            live(sim)
+    if live is not None:
+        live(sim)
     seconds = time.perf_counter() - t_loop
     record = _record(sim, sc, rows, refs, (ref_speed, ref_heading), inputs, lo, hi, trim_tilt,
                      diverged, touchdown, k, model)
     metrics = evaluate(record, sc.metrics)
     return ScenarioResult(sc, all(m.passed for m in metrics.values()), metrics, seconds,
                           len(rows) * dt_c, setup_seconds, record, sim)
+
+
+def _live_state(sim: Simulator, t_s: float) -> State:
+    """The single vehicle's State from the simulator's live arrays (copied)."""
+    x = sim.state_array[0]
+    return State(t_s, x[0:3].copy(), x[3:6].copy(), x[6:10].copy(), x[10:13].copy(),
+                 sim.rpm_array[0].copy(), sim.deflection_array[0].copy())
 
 
 def controller_limits(model: PlantModel) -> tuple[np.ndarray, np.ndarray]:

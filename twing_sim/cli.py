@@ -328,8 +328,34 @@ def _add_replay(commands) -> None:
     p.set_defaults(handler=_lazy("twing_sim.cli_replay", "run_replay"))
 
 
+def _add_scenarios(commands) -> None:
+    p = commands.add_parser("scenarios", help="list the shipped scenarios",
+                            description="The shipped scenarios (twing-sim run NAME).")
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    p.set_defaults(handler=_lazy("twing_sim.cli_run", "run_list"))
+
+
+def _add_run(commands) -> None:
+    p = commands.add_parser(
+        "run", help="run a scenario: metrics and a verdict (exit 1 on a failed metric)",
+        description="Fly a scenario (a shipped name or a TOML file) with its designed "
+                    "controller; print the metrics table and the verdict.")
+    p.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario or a TOML file")
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    p.add_argument("--plot", metavar="DIR", help="folder for the PNG figures")
+    p.add_argument("--log", metavar="FILE.parquet", help="write the flight log")
+    p.add_argument("--rerun", metavar="FILE.rrd", help="record the flight for rerun, live")
+    p.add_argument("--seed", type=int_at_least(0), metavar="N",
+                   help="override the scenario's seed")
+    p.add_argument("--database", metavar="FILE",
+                   help="an aero database file (default: the scenario's cached one, built if "
+                        "missing)")
+    p.set_defaults(handler=_lazy("twing_sim.cli_run", "run_scenario_command"))
+
+
 #: Registrars of the top-level commands.
-TOP_LEVEL_COMMANDS: list[Callable] = [_add_aero_group, _add_trim, _add_linearize, _add_replay]
+TOP_LEVEL_COMMANDS: list[Callable] = [_add_aero_group, _add_trim, _add_linearize,
+                                      _add_scenarios, _add_run, _add_replay]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -610,6 +610,11 @@ class Simulator:
         return _read_only(self._thr)
 
     @property
+    def rpm_array(self) -> np.ndarray:
+        """(N, n_prop) read-only view of the rpm of the last lookup, live."""
+        return _read_only(self._rpm)
+
+    @property
     def deflection_array(self) -> np.ndarray:
         """(N, n_surf) read-only view of the surface deflections (rad), live."""
         return _read_only(self._defl)
