@@ -2,9 +2,10 @@
 
 ``run_scenario(scenario, database=None, seed=None, ...)``: builds the Simulator (the
 scenario's wind, dt; ground friction slip speed >= 15 dt so contact is stable at the step),
-designs the controller from the plant's trim + linearisation, starts from the scenario's
-initial condition (a trimmed hover / level flight with a bumpless controller start, or
-standing on the tail), then per controller update: the estimate (the true state; during a
+designs the controller from the nominal plant's trim + linearisation, starts from the
+scenario's initial condition (a trimmed hover / level flight of the plant as flown, i.e. with
+any mass / force scaling of ``plant_options``, with a bumpless controller start, or standing
+on the tail), then per controller update: the estimate (the true state; during a
 ``gps`` dropout the position is dead-reckoned from the velocity), the set-point, the
 controller's commands, the faults (an engine out idles its throttle; a stuck or floating
 surface is frozen in the servo model), and after the landing start a touchdown idles the
@@ -140,11 +141,12 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
                                  database=database, wind=_wind_params(sc),
                                  ground_slip_speed_mps=max(0.02, 15.0 * sc.dt_s),
                                  **(plant_options or {}))
-    model = PlantModel.from_simulator(sim)
+    model = PlantModel.from_simulator(sim)  # what the controller is designed on
+    truth = PlantModel.from_simulator(sim, nominal=False)  # what flies (robustness runs)
     k = sc.steps_per_update
     dt_c = k * sc.dt_s
     controller = _controller(sc, model, sim.vehicle, dt_c)
-    state, trim_inputs, trim_tilt = _initial(sc, sim, model)
+    state, trim_inputs, trim_tilt = _initial(sc, sim, truth)
     if trim_inputs is not None:
         controller.match(state, _reference_object(sc, 0.0, state), trim_inputs)
     n_updates = int(math.ceil(sc.duration_s / dt_c - 1e-9))

@@ -101,6 +101,8 @@ class PlantModel:
     surface_names: tuple[str, ...]
     surface_limits_rad: np.ndarray  # (n_surf, 2)
     origin_altitude_m: float = 0.0
+    aero_scale: float = 1.0  # x every looked-up force and moment (as Simulator(aero_scale=))
+    mass_scale: float = 1.0  # x mass and inertia (as Simulator(mass_scale=))
     input_labels: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -109,9 +111,17 @@ class PlantModel:
         object.__setattr__(self, "input_labels", labels)
 
     @classmethod
-    def from_simulator(cls, sim) -> PlantModel:
-        return cls.from_parts(sim.vehicle, sim.tables, sim.rigid_body, sim.engines,
-                              sim.origin_altitude_m)
+    def from_simulator(cls, sim, *, nominal: bool = True) -> PlantModel:
+        """The simulator's model; ``nominal=False`` includes its vehicle 0's mass and aero
+        scales (the truth a robustness run flies, rather than what a controller assumes)."""
+        m = cls.from_parts(sim.vehicle, sim.tables, sim.rigid_body, sim.engines,
+                           sim.origin_altitude_m)
+        if nominal:
+            return m
+        from dataclasses import replace
+
+        return replace(m, aero_scale=float(sim.variation[0, 0]),
+                       mass_scale=1.0 / float(sim.variation[0, 1]))
 
     @classmethod
     def from_parts(cls, vehicle, tables: AeroTables, rigid_body: RigidBodyParams | None = None,
@@ -147,7 +157,9 @@ class PlantModel:
         loads = self.tables.forces(v_air, x2[:, 10:13], np.clip(u2[:, :self.n_prop], 0.0, 1.0),
                                    u2[:, self.n_prop:], rho)
         h = rotor_momentum(loads.rpm, self.engines)
-        out = state_derivative(x2, loads.force_body_N, loads.moment_body_Nm, self.rigid_body, h)
+        k = self.aero_scale / self.mass_scale  # uniform density: J and m scale together
+        out = state_derivative(x2, loads.force_body_N * k, loads.moment_body_Nm * k,
+                               self.rigid_body, h / self.mass_scale)
         return out[0] if single else out
 
 

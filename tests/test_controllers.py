@@ -1,0 +1,118 @@
+"""Controllers: mixer algebra and saturation, the compiled law against the numpy reference
+(``twing_sim.trim.error_state``), and the LQR designs' closed loops and margins.
+
+References: an LQR state feedback has, at each input loop of the plant it was designed for,
+a phase margin of at least 60 deg and an infinite upward gain margin (Safonov & Athans 1977,
+for a diagonal R) — checked here on the design models (actuator lags included, the controller
+knows them); closed-loop stability is checked from A - B K directly, not from control.lqr's
+own pole list.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers.design import (
+    _path_rotation,
+    design_flight_schedule,
+    design_hover_schedule,
+)
+from controllers.hover import HoverController, HoverReference
+from controllers.lqr import path_error
+from controllers.mixer import VIRTUAL_INPUTS, Mixer
+from twing_sim import aero_cache
+from twing_sim.aero_tables import AeroTables
+from twing_sim.simulator import Simulator, State
+from twing_sim.trim import PlantModel, error_state, trim_hover
+from twing_sim.vehicle import load_vehicle
+
+
+@pytest.fixture(scope="module")
+def model():
+    return PlantModel.from_parts(load_vehicle("twing"), AeroTables.load(aero_cache.test_database()))
+
+
+@pytest.fixture(scope="module")
+def hover_schedule(model):
+    return design_hover_schedule(model, load_vehicle("twing"))
+
+
+def test_mixer_round_trip_and_signs(model):
+    m = Mixer.from_model(model)
+    v = np.array([0.5, 0.1, 0.05, -0.02, 0.03, 0.01])
+    u = m.matrix @ v
+    np.testing.assert_allclose(m.to_virtual(u), v, atol=1e-12)
+    # differential = starboard - port
+    assert u[1] - u[0] == pytest.approx(0.1)
+    names = model.surface_names
+    o = model.n_prop
+    assert u[o + names.index("elevon_starboard")] - u[o + names.index("elevon_port")] \
+        == pytest.approx(-0.02)
+
+
+def test_mixer_saturation_keeps_the_throttle_difference(model):
+    m = Mixer.from_model(model)
+    r = m.mix([0.98, 0.2, 0.0, 0.0, 0.0, 0.0])  # stbd would be 1.08
+    assert r.inputs[1] == pytest.approx(1.0) and r.inputs[0] == pytest.approx(0.8)
+    assert r.saturated[0] and not r.saturated[1]
+    r = m.mix([0.5, 0.0, 2.0, 0.0, 0.0, 0.0])  # elevons past their travel
+    assert np.all(r.inputs[2:4] <= model.surface_limits_rad[:2, 1] + 1e-12)
+    assert r.saturated[2]
+    assert not m.mix([0.5, 0.0, 0.01, 0.0, 0.0, 0.0]).saturated.any()
+
+
+def test_compiled_path_error_matches_the_reference():
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        x, xr = rng.normal(size=13), rng.normal(size=13)
+        x[6:10] /= np.linalg.norm(x[6:10])
+        xr[6:10] /= np.linalg.norm(xr[6:10])
+        psi = rng.uniform(-math.pi, math.pi)
+        out = np.empty(12)
+        path_error(x, xr, psi, out)
+        np.testing.assert_allclose(out, _path_rotation(psi) @ error_state(x, xr), atol=1e-12)
+
+
+def _check_design(point):
+    a_cl = point.a - point.b @ point.gain
+    assert np.max(np.linalg.eigvals(a_cl).real) < -1e-3
+    for name, m in point.margins.items():
+        if np.allclose(point.gain[VIRTUAL_INPUTS.index(name)], 0.0, atol=1e-9):
+            continue
+        assert m["phase_margin_deg"] is None or m["phase_margin_deg"] >= 59.0, (name, m)
+
+
+def test_hover_designs_stable_with_lqr_margins(hover_schedule):
+    assert [p.schedule_value for p in hover_schedule.points] == [0.0, 2.0, 4.0, 6.096, 8.0]
+    tilts = [p.trim.tilt_into_wind_rad for p in hover_schedule.points]
+    assert np.all(np.diff(tilts) > 0.0)  # more wind, more lean
+    for p in hover_schedule.points:
+        _check_design(p)
+
+
+def test_flight_designs_cover_the_corridor(model):
+    s = design_flight_schedule(model, load_vehicle("twing"))
+    pitch = [math.degrees(p.trim.pitch_from_horizontal_rad) for p in s.points]
+    assert pitch[0] == pytest.approx(90.0, abs=1.0) and pitch[-1] < 15.0
+    assert np.all(np.diff(pitch) < 0.5)  # the nose comes down as the speed builds
+    for p in s.points:
+        _check_design(p)
+
+
+def test_hover_controller_holds_the_trim_and_rejects_an_offset(model, hover_schedule):
+    """From the still-air trim with a 1 m offset: back within 5 cm after 15 s."""
+    db = aero_cache.test_database()
+    sim = Simulator.from_vehicle("twing", database=db, seed=0)
+    ctl = HoverController(hover_schedule, Mixer.from_model(model), model.n_prop, 0.008)
+    h = trim_hover(model)
+    st = sim.reset(State(0.0, np.array([1.0, -0.5, -10.0]), np.zeros(3), h.state[6:10],
+                         np.zeros(3), np.zeros(2), h.inputs[2:]), throttle=h.inputs[:2])
+    ref = HoverReference(np.array([0.0, 0.0, -10.0]), 0.0)
+    ctl.match(st, ref, h.inputs)
+    for _ in range(int(15.0 / 0.008)):
+        st = sim.run(2, ctl.update(st.t_s, st, ref))
+    assert np.linalg.norm(st.position_ned_m - ref.position_ned_m) < 0.05
+    assert np.linalg.norm(st.velocity_ned_mps) < 0.05
