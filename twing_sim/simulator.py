@@ -33,6 +33,16 @@ Failure: a non-finite state stops ``step``/``run`` with :class:`SimulationDiverg
 the step (counted from the last reset, 1 = the first), the vehicle and the quantity; the state
 stays at the last finite step.
 
+Sensors (``sensors=True`` or a ``SensorParams``): after every step the vehicle's sensors
+(:mod:`twing_sim.sensors`; streams ``"sensors.<name>"`` of each vehicle's seed, so a batch
+equals single runs bit for bit) sample the state at the step's end; ``sensors()`` returns the
+held readings. The accelerometer's CG acceleration is the step's mean, (v_end - v_start) / dt:
+exactly the RK4-weighted average of (aero + ground + gravity) / m over the step (what a
+delta-velocity IMU integrates), so at rest it reads R^T (0 - g) = (+9.81, 0, 0) body on the tail;
+the angular acceleration is (omega_end - omega_start) / dt likewise. The reset reading takes the
+initial state as unaccelerated. Baro and GPS altitude use ``origin_altitude_m`` as the home
+altitude (the plant's ISA density does too), GPS latitude/longitude the sensors' default home.
+
 Log: an in-memory flight log (``record=True``, the default): ``log()`` returns a dict of
 numpy arrays, one row per step (leading axes (steps, N), or (steps,) without a batch).
 Saving to Parquet is not implemented yet.
@@ -67,6 +77,7 @@ from twing_sim.rigid_body import (
     rk4_combine,
     rk4_stage,
 )
+from twing_sim.sensors import SensorParams, SensorReadings, Sensors
 from twing_sim.wind import Wind, WindParams, wind_kernel
 
 __all__ = ["Commands", "SimulationDiverged", "Simulator", "State"]
@@ -293,7 +304,8 @@ class Simulator:
                  record: bool = True, origin_altitude_m: float = 0.0,
                  ground_slip_speed_mps: float = 0.02,
                  throttle_time_constant_s: float | None = None,
-                 parallel: bool | None = None) -> None:
+                 parallel: bool | None = None,
+                 sensors: bool | SensorParams = False) -> None:
         if batch is not None and (isinstance(batch, bool) or int(batch) != batch or batch < 1):
             raise ValueError(f"batch = {batch!r}: must be None or an int >= 1")
         if not (dt > 0.0 and math.isfinite(dt)):
@@ -325,6 +337,7 @@ class Simulator:
                          rows=rows)
         self.parallel = self.n >= PARALLEL_MIN_BATCH if parallel is None else bool(parallel)
         self.actuator_fault = np.zeros((self.n, self.n_surf), dtype=np.int64)
+        self._sensors = self._make_sensors(sensors)
         self._first_reset = True
         self.reset()
 
@@ -387,7 +400,45 @@ class Simulator:
         self._first_reset = False
         self._rpm = np.ascontiguousarray(self._initial_rpm())
         self._log: list[tuple] = []
+        if self._sensors is not None:
+            x = self._x
+            self._readings = self._sensors.reset(x[:, 0:3], x[:, 3:6], 0.0, x[:, 6:10],
+                                                 x[:, 10:13])
         return self.state()
+
+    # ----------------------------------------------------------------- sensors
+    def _make_sensors(self, sensors: bool | SensorParams) -> Sensors | None:
+        if sensors is False or sensors is None:
+            return None
+        if sensors is True:
+            sensors = SensorParams.from_vehicle(self.vehicle, self.dt,
+                                                home_alt_m=self.origin_altitude_m)
+        if not isinstance(sensors, SensorParams) or sensors.dt_s != self.dt:
+            raise ValueError(f"sensors = {sensors!r}: expected True, False or a SensorParams "
+                             f"made for dt = {self.dt} s")
+        return Sensors(sensors, batch=self.n, seed=self.seeds)
+
+    def _update_sensors(self, x_before: np.ndarray, logs: tuple, steps: int) -> None:
+        """Step the sensors through ``steps`` rows of a kernel's ``logs`` (state after each
+        step, wind held over it); ``x_before`` is the state before the first of them."""
+        log_x, log_w = logs[1], logs[9]
+        prev = x_before
+        for s in range(steps):
+            x = log_x[s]
+            acc = (x[:, 3:6] - prev[:, 3:6]) / self.dt
+            alpha = (x[:, 10:13] - prev[:, 10:13]) / self.dt
+            self._readings = self._sensors.step(x[:, 0:3], x[:, 3:6], acc, x[:, 6:10],
+                                                x[:, 10:13], alpha, log_w[s])
+            prev = x
+
+    def sensors(self) -> SensorReadings:
+        """The held sensor readings after the last step (or the reset), ``fresh`` set for the
+        sensors that updated in it; without a batch the fields lose their leading axis.
+        Needs ``sensors=True``."""
+        if self._sensors is None:
+            raise RuntimeError("sensors(): build the Simulator with sensors=True")
+        r = self._readings
+        return SensorReadings(*(a[0] for a in r)) if self.single else r
 
     def _initial_rpm(self) -> np.ndarray:
         x = self._x
@@ -441,7 +492,8 @@ class Simulator:
         done = 0
         while done < n:
             k = min(n - done, blocks.rows - 1 - int(blocks.cursor.max()))
-            logs = self._log_arrays(k if self.record else 0)
+            logs = self._log_arrays(k if self.record or self._sensors is not None else 0)
+            x_before = self._x.copy() if self._sensors is not None else None
             wind_s = (self.wind.state, blocks.buffer, blocks.cursor,
                       self.wind.turbulence_ned_mps)
             args = (k, self.steps, self.t0, self.dt, self._x, self._thr, self._defl,
@@ -464,6 +516,8 @@ class Simulator:
                     steps, bad_i, bad_j = k, -1, -1
             else:
                 steps, bad_i, bad_j = (int(v) for v in _run_kernel(*args))
+            if self._sensors is not None:
+                self._update_sensors(x_before, logs, steps)
             if self.record and steps:
                 self._log.append(tuple(a[:steps] for a in logs))
             self.steps += steps
