@@ -408,6 +408,7 @@ class Simulator:
 
     # ----------------------------------------------------------------- sensors
     def _make_sensors(self, sensors: bool | SensorParams) -> Sensors | None:
+        self.sensor_params: SensorParams | None = None
         if sensors is False or sensors is None:
             return None
         if sensors is True:
@@ -416,6 +417,7 @@ class Simulator:
         if not isinstance(sensors, SensorParams) or sensors.dt_s != self.dt:
             raise ValueError(f"sensors = {sensors!r}: expected True, False or a SensorParams "
                              f"made for dt = {self.dt} s")
+        self.sensor_params = sensors
         return Sensors(sensors, batch=self.n, seed=self.seeds)
 
     def _update_sensors(self, x_before: np.ndarray, logs: tuple, steps: int) -> None:

@@ -29,6 +29,9 @@ Vehicle file schema (``[x]`` a table, ``[[x]]`` an array of tables, ``?`` option
                    of the *Config classes of ``twing_sim.vehicle_sensors``, re-exported here;
                    absent keys take the documented defaults)
     [[contact_point]]?  name position_m[3] stiffness_Npm damping_Nspm friction_coefficient
+    [bridge]?      [bridge.px4|ardupilot]? airframe? replace? [[...output]] actuator channels[]
+                   scale_deg|scale offset_deg|offset  (autopilot output channels -> actuators;
+                   ``twing_sim.vehicle_bridge``)
 
 ``geometry_csv`` is relative to the TOML file: columns ``r_R,c_R,beta_deg`` (header line),
 ``#`` comment lines allowed (the UIUC layout). In ``twing_sim/data/vehicles`` a TOML file with a
@@ -36,14 +39,15 @@ top-level ``diameter_m`` is a propeller file, any other a vehicle file.
 
 Hashes: ``Vehicle.hash`` is the sha256 of canonical JSON (sorted keys, floats by ``repr`` after
 conversion to SI) of everything loaded except the vehicle's own ``name``, its
-``description`` and ``source_path``: comments, whitespace, key order, int-vs-float spelling
-and CSV-vs-inline blades do not change it; any value or component name does (component names
+``description``, ``source_path`` and the ``[bridge]`` table (autopilot wiring, not the
+plant): comments, whitespace, key order, int-vs-float spelling and CSV-vs-inline blades do not
+change it; any value or component name does (component names
 key the aero database). ``Vehicle.aero_hash`` covers ``aero`` only (geometry, propellers,
 engine curves, CG, control limits): what an aero database depends on.
 
 Floor 2 of DESIGN.md: imports only ``aero.geometry`` from the project (and the stdlib-only
-validation helpers of ``twing_sim.config`` and the sensor configuration of
-``twing_sim.vehicle_sensors``, floor 2 too).
+validation helpers of ``twing_sim.config`` and the sensor and autopilot-output configuration of
+``twing_sim.vehicle_sensors`` and ``twing_sim.vehicle_bridge``, floor 2 too).
 """
 
 from __future__ import annotations
@@ -76,6 +80,7 @@ from twing_sim.config import (
     load_toml,
     read_csv_columns,
 )
+from twing_sim.vehicle_bridge import BridgeConfig, read_bridge
 from twing_sim.vehicle_sensors import (
     AccelerometerConfig,
     AirspeedConfig,
@@ -165,6 +170,7 @@ class Vehicle:
     hash: str
     aero_hash: str = ""
     description: str = ""
+    bridge: BridgeConfig | None = None
 
     @property
     def surface_names(self) -> tuple[str, ...]:
@@ -259,7 +265,7 @@ def _read_vehicle(root: Table, path: Path) -> Vehicle:
         root.fail(None, path.name, "a vehicle file", "a stand-alone propeller file "
                   "(load it with load_propeller / --prop)")
     root.allow(("mass",), ("name", "description", "reference", "body", "surface", "engine",
-                           "propeller", "sensors", "contact_point"))
+                           "propeller", "sensors", "contact_point", "bridge"))
     name = root.string("name", path.stem, pattern=_NAME, pattern_words=_NAME_WORDS)
     description = root.string("description", "")
     mass = _read_mass(root.table("mass"))
@@ -308,8 +314,10 @@ def _read_vehicle(root: Table, path: Path) -> Vehicle:
                         reference_span_m=ref[2])
     content = dict(aero=aero, mass=mass, engines=tuple(engines), actuators=tuple(actuators),
                    sensors=sensors, contact_points=tuple(contacts))
+    bridge = read_bridge(root.table("bridge", None), tuple(p.name for p in props),
+                         tuple(ctl_names))
     return Vehicle(name=name, source_path=path, **content, hash=_digest(content),
-                   aero_hash=_digest({"aero": aero}), description=description)
+                   aero_hash=_digest({"aero": aero}), description=description, bridge=bridge)
 
 
 def _read_mass(t: Table) -> MassProperties:
