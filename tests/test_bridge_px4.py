@@ -210,10 +210,10 @@ def test_disconnect_and_reconnect_resume_the_flight(database, tmp_path):
         again = peer.recv("HIL_SENSOR")
         assert again.time_usec == 31 * 4000  # the same flight, held while nobody was there
         _lockstep(peer, 30, [0.7] * 16)
-        peer.close()
         kinds = [e.kind for e in core.events]
         assert kinds.count("connected") == 2 and kinds.count("disconnected") == 1
         path = core.save_log(tmp_path / "flight.parquet")
+        peer.close()
     log, meta = load_log(path)
     assert log["t_s"].shape == (61, 1)
     for key, arr in before.items():  # nothing of the log before the fault is lost
@@ -261,7 +261,11 @@ def test_silent_peer_times_out_without_busy_loop(database):
         assert [e.kind for e in core.events].count("timeout") == 1
         again = [peer.recv("HIL_SENSOR", 0.5)] + peer.drain("HIL_SENSOR")  # every 0.3 s
         assert again[0] is not None and {m.time_usec for m in again} == {last.time_usec}
-        assert _lockstep(peer, 2)[-1].time_usec == last.time_usec + 2 * 4000
+        peer.actuators([0.0] * 16)  # the peer is back: the next new frame is one step on
+        m = peer.recv("HIL_SENSOR", 5.0)
+        while m is not None and m.time_usec == last.time_usec:  # a re-send still in flight
+            m = peer.recv("HIL_SENSOR", 5.0)
+        assert m.time_usec == last.time_usec + 4000
         assert "resumed" in [e.kind for e in core.events]
         peer.close()
 
