@@ -18,8 +18,13 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from twing_sim import aero_cache
 from twing_sim.bridge.lockstep import Lockstep
-from twing_sim.bridge.px4 import AIRPLANE_TO_HOVER, FIELDS, Px4Bridge, hover_attitude, \
-    to_hover_frame
+from twing_sim.bridge.px4 import (
+    AIRPLANE_TO_HOVER,
+    FIELDS,
+    Px4Bridge,
+    hover_attitude,
+    to_hover_frame,
+)
 from twing_sim.quaternion import quat_to_matrix
 from twing_sim.simulator import Simulator
 

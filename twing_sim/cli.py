@@ -275,9 +275,38 @@ def _add_aero_group(commands) -> None:
         register(sub)
 
 
-#: Registrars of the top-level commands (later: trim, linearize, scenarios, run, sitl,
-#: replay).
-TOP_LEVEL_COMMANDS: list[Callable] = [_add_aero_group]
+def _add_sitl(commands) -> None:
+    p = commands.add_parser(
+        "sitl", help="fly the plant with a real autopilot (PX4 over MAVLink, ArduPilot JSON)",
+        description="Software in the loop: a lockstep bridge between the plant and PX4's "
+                    "simulator_mavlink (TCP 4560 + instance, MAVLink 2) or ArduPilot's JSON "
+                    "backend (UDP 9002). Writes the flight log on exit (Ctrl-C included).")
+    p.add_argument("--autopilot", required=True, choices=("px4", "ardupilot"))
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--port", type=int_at_least(0), help="port (default: PX4 4560 + "
+                       "instance, ArduPilot 9002; 0: any free port)")
+    where.add_argument("--instance", type=int_at_least(0), default=0,
+                       help="PX4 instance N: port 4560 + N")
+    p.add_argument("--udp", action="store_true", help="PX4 over UDP instead of TCP")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind / talk to")
+    p.add_argument("--vehicle", default="twing", metavar="NAME|FILE",
+                   help="a shipped vehicle name or a vehicle TOML file (default twing)")
+    p.add_argument("--database", metavar="FILE", help="aero database (default: the cached "
+                   "medium-grid database of the vehicle, built if missing)")
+    p.add_argument("--wind", type=finite_float, default=0.0, metavar="M_S",
+                   help="steady wind from the north, m/s")
+    p.add_argument("--seed", type=int_at_least(0), help="seed of the sensor and wind streams")
+    p.add_argument("--timeout", type=finite_float, default=2.0, metavar="S",
+                   help="report the peer as silent after S seconds (default 2)")
+    p.add_argument("--log", metavar="FILE.parquet", help="flight log (default "
+                   "sitl-<autopilot>.parquet)")
+    p.add_argument("--rerun", metavar="FILE.rrd", help="also write a rerun recording")
+    p.add_argument("--json", action="store_true", help="one JSON summary on stdout")
+    p.set_defaults(handler=_lazy("twing_sim.cli_sitl", "run_sitl"))
+
+
+#: Registrars of the top-level commands (later: trim, linearize, scenarios, run, replay).
+TOP_LEVEL_COMMANDS: list[Callable] = [_add_aero_group, _add_sitl]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -61,7 +61,7 @@ def encode_state(frame: Frame, rc: dict[str, int] | None = None) -> bytes:
     s, r = frame.state, frame.sensors
     dp = float(r.diff_pressure_Pa)
     rho = 1.225 * (float(r.pressure_Pa) / 101325.0) * (288.15 / float(r.temperature_K))
-    doc = {"timestamp": frame.time_usec * 1e-6,
+    doc = {"timestamp": frame.time_usec / 1e6,
            "imu": {"gyro": r.gyro_body_radps.tolist(), "accel_body": r.accel_body_mps2.tolist()},
            "position": s.position_ned_m.tolist(), "velocity": s.velocity_ned_mps.tolist(),
            "quaternion": s.quat_body_to_ned_wxyz.tolist(),

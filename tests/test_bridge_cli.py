@@ -1,0 +1,62 @@
+"""``twing-sim sitl``: a subprocess serving ArduPilot JSON frames, stopped with Ctrl-C
+(SIGINT): the flight log is written, stdout holds one JSON summary; PX4 options are
+validated."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import socket
+import struct
+import subprocess
+import sys
+
+from twing_sim import aero_cache
+from twing_sim.cli import main
+from twing_sim.flight_log import load_log
+
+
+def test_sitl_ardupilot_writes_the_log_on_ctrl_c(tmp_path):
+    db = aero_cache.test_database()
+    log = tmp_path / "flight.parquet"
+    cmd = [sys.executable, "-m", "twing_sim.cli", "sitl", "--autopilot", "ardupilot",
+           "--port", "0", "--database", str(db), "--seed", "3", "--log", str(log), "--json"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "NUMBA_NUM_THREADS": "1"})
+    try:
+        port = None
+        for line in proc.stderr:
+            m = re.search(r"JSON backend on udp [\d.]+:(\d+)", line)
+            if m:
+                port = int(m.group(1))
+                break
+        assert port
+        peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        peer.settimeout(60.0)
+        for k in range(10):
+            peer.sendto(struct.pack("<HHI16H", 18458, 400, k + 1, *([1500] * 16)),
+                        ("127.0.0.1", port))
+            reply = json.loads(peer.recvfrom(65536)[0])
+            assert abs(reply["timestamp"] - (k + 1) * 0.004) < 1e-12
+        peer.close()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    doc = json.loads(out)  # exactly one document
+    assert doc["steps"] == 10 and doc["interrupted"] and doc["log"] == str(log)
+    assert doc["link"]["messages_in"] == 10
+    data, meta = load_log(log)
+    assert data["t_s"].shape == (10, 1) and meta["autopilot"] == "ardupilot"
+
+
+def test_sitl_rejects_px4_options_for_ardupilot(capsys):
+    db = aero_cache.test_database()
+    assert main(["sitl", "--autopilot", "ardupilot", "--udp", "--port", "0",
+                 "--database", str(db)]) == 2
+    assert "PX4 options" in capsys.readouterr().err
+    assert main(["sitl", "--autopilot", "px4", "--port", "1", "--instance", "2"]) == 2
