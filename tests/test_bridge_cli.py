@@ -12,6 +12,9 @@ import socket
 import struct
 import subprocess
 import sys
+from pathlib import Path
+
+import pytest
 
 from twing_sim import aero_cache
 from twing_sim.cli import main
@@ -60,3 +63,15 @@ def test_sitl_rejects_px4_options_for_ardupilot(capsys):
                  "--database", str(db)]) == 2
     assert "PX4 options" in capsys.readouterr().err
     assert main(["sitl", "--autopilot", "px4", "--port", "1", "--instance", "2"]) == 2
+
+
+@pytest.mark.slow
+def test_lockstep_throughput_target():
+    """Issue 7: >= 2,000 lockstep steps/s against a peer that replies at once (the benchmark's
+    peer process over TCP)."""
+    bench = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_bridge.py"
+    out = subprocess.run([sys.executable, str(bench), "--seconds", "1"], capture_output=True,
+                         text=True, timeout=600, check=True,
+                         env={**os.environ, "NUMBA_NUM_THREADS": "1"}).stdout
+    figures = json.loads(out.strip().splitlines()[-1])["figures"]
+    assert figures["lockstep_steps_per_s"] >= 2000.0

@@ -1,0 +1,142 @@
+"""PX4 lockstep throughput: steps per second of the bridge against a peer that replies at once.
+
+The peer is a separate process (as PX4 is) on TCP localhost: it frames the bridge's MAVLink 2
+stream by length and answers every HIL_SENSOR with a pre-packed HIL_ACTUATOR_CONTROLS (armed,
+lockstep), so the figure is the bridge's own cost per step: one plant step with sensors, the
+HIL_SENSOR (+ HIL_GPS at 5 Hz, HIL_STATE_QUATERNION every 5000 us as PX4 asks) encoding, the
+actuator decoding and mixing, and the two socket hops. Also: the same path without sockets
+(bytes handed to the adapter directly) and the bare ``Simulator.step`` with sensors. Target
+(issue 7): >= 2,000 steps/s (8x real time at 250 Hz). The test database (coarse grid) is used;
+the lookup cost does not depend on the grid size.
+
+    python benchmarks/bench_bridge.py [--seconds S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import socket
+import threading
+
+from _timing import seconds_per_call
+
+HIL_SENSOR_ID = 107
+
+
+def _instant_peer(port: int, ready) -> None:
+    """PX4 stand-in: HEARTBEAT + SET_MESSAGE_INTERVAL, then one reply per HIL_SENSOR."""
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    reply = mav.hil_actuator_controls_encode(0, [0.3] * 16, 129, 1).pack(mav)
+    sock = socket.create_connection(("127.0.0.1", port))
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    sock.sendall(mav.heartbeat_encode(0, 12, 0, 0, 0).pack(mav)
+                 + mav.command_long_encode(0, 0, 511, 0, 115, 5000, 0, 0, 0, 0, 0).pack(mav))
+    ready.set()
+    buf = bytearray()
+    while True:
+        try:
+            data = sock.recv(65536)
+        except OSError:  # the bridge closed: the benchmark is over
+            return
+        if not data:
+            return
+        buf += data
+        i, n, out = 0, len(buf), 0
+        while i + 12 <= n and buf[i] == 0xFD:
+            total = 12 + buf[i + 1]
+            if i + total > n:
+                break
+            if buf[i + 7] | buf[i + 8] << 8 | buf[i + 9] << 16 == HIL_SENSOR_ID:
+                out += 1
+            i += total
+        del buf[:i]
+        if out:
+            try:
+                sock.sendall(reply * out)
+            except OSError:
+                return
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=3.0, help="timing budget per figure")
+    args = ap.parse_args()
+    import numba
+
+    from twing_sim import aero_cache
+    from twing_sim.bridge.lockstep import Lockstep
+    from twing_sim.bridge.px4 import Px4Bridge
+    from twing_sim.simulator import Commands, Simulator
+
+    db = aero_cache.test_database()
+
+    def new_bridge(port=0):
+        sim = Simulator.from_vehicle("twing", database=db, seed=1, sensors=True,
+                                     origin_altitude_m=488.0)
+        return Px4Bridge(Lockstep(sim, timeout_s=5.0, freewheel=False), port=port)
+
+    # 1. bare plant step with sensors
+    sim = new_bridge().sim
+    cmd = Commands(throttle=[0.3, 0.3], surfaces_rad=[0.0] * 4)
+
+    def plant(k):
+        for _ in range(k):
+            sim.step(cmd)
+
+    t_plant = seconds_per_call(plant, args.seconds)
+
+    # 2. the adapter without sockets
+    b = new_bridge()
+    b._send = lambda data: None
+    b.intervals_usec[115] = 5000
+    b.core.connected("in-process")
+    msg = b.mav.hil_actuator_controls_encode(0, [0.3] * 16, 129, 1).pack(b.mav)
+
+    def adapter(k):
+        for _ in range(k):
+            b._on_bytes(msg)
+
+    t_adapter = seconds_per_call(adapter, args.seconds)
+    b.close()
+
+    # 3. lockstep over TCP against the peer process
+    b = new_bridge()
+    ctx = mp.get_context("spawn")
+    ready = ctx.Event()
+    peer = ctx.Process(target=_instant_peer, args=(b.port, ready), daemon=True)
+    peer.start()
+    stop = threading.Event()
+    b.serve(until=lambda core: core.mode == "lockstep" and core.steps > 50)
+
+    def lockstep(k):
+        target = b.core.steps + k
+        b.serve(stop, until=lambda core: core.steps >= target)
+
+    t_lock = seconds_per_call(lockstep, args.seconds)
+    counters = b.core.counters
+    b.close()
+    peer.join(5.0)
+    if peer.is_alive():
+        peer.terminate()
+
+    rows = [("Simulator.step (sensors on)", t_plant), ("PX4 adapter, no sockets", t_adapter),
+            ("PX4 lockstep over TCP, peer process", t_lock)]
+    print(f"{'path':40s} {'us/step':>9s} {'steps/s':>9s} {'x real time':>12s}")
+    for name, t in rows:
+        print(f"{name:40s} {t * 1e6:9.1f} {1 / t:9.0f} {0.004 / t:12.1f}")
+    print(f"link: {counters.commands} commands, {counters.frames_out} frames, "
+          f"{counters.bad_frames} bad frames; numba threads {numba.get_num_threads()}")
+    figures = {"lockstep_steps_per_s": round(1 / t_lock, 1),
+               "lockstep_real_time_factor": round(0.004 / t_lock, 2),
+               "adapter_us_per_step": round(t_adapter * 1e6, 1),
+               "plant_step_us": round(t_plant * 1e6, 1)}
+    print(json.dumps({"benchmark": "bench_bridge", "figures": figures, "peer": None}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
