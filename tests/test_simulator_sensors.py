@@ -10,17 +10,9 @@ import numpy as np
 import pytest
 
 from twing_sim import aero_cache
+from twing_sim import vehicle_sensors as vs
 from twing_sim.sensors import SensorParams
 from twing_sim.simulator import Commands, Simulator, State
-from twing_sim.vehicle_sensors import (
-    AccelerometerConfig,
-    AirspeedConfig,
-    BarometerConfig,
-    GpsConfig,
-    GyroConfig,
-    MagnetometerConfig,
-    SensorConfig,
-)
 
 G0 = 9.80665  # standard gravity, m/s^2 (ISO 80000-3)
 
@@ -32,13 +24,13 @@ def database():
 
 def _noise_free(dt: float, home_alt_m: float) -> SensorParams:
     """Every noise, bias and latency zero: readings are the truth models exactly."""
-    zero = SensorConfig(
-        accelerometer=AccelerometerConfig(0.0, 0.0, 0.0, 300.0, 250.0, 0.0),
-        gyro=GyroConfig(0.0, 0.0, 0.0, 1000.0, 250.0, 0.0),
-        magnetometer=MagnetometerConfig(0.0, 0.0, 0.0, 600.0, 100.0, 0.0),
-        barometer=BarometerConfig(0.0, 0.0, 300.0, 50.0, 0.0),
-        airspeed=AirspeedConfig(0.0, 0.0, 50.0, 0.0),
-        gps=GpsConfig(0.0, 0.0, 0.0, 5.0, 0.0))
+    zero = vs.SensorConfig(
+        accelerometer=vs.AccelerometerConfig(0.0, 0.0, 0.0, 300.0, 250.0, 0.0),
+        gyro=vs.GyroConfig(0.0, 0.0, 0.0, 1000.0, 250.0, 0.0),
+        magnetometer=vs.MagnetometerConfig(0.0, 0.0, 0.0, 600.0, 100.0, 0.0),
+        barometer=vs.BarometerConfig(0.0, 0.0, 300.0, 50.0, 0.0),
+        airspeed=vs.AirspeedConfig(0.0, 0.0, 50.0, 0.0),
+        gps=vs.GpsConfig(0.0, 0.0, 0.0, 5.0, 0.0))
     return SensorParams.from_config(zero, dt, home_alt_m=home_alt_m)
 
 
