@@ -33,6 +33,16 @@ Failure: a non-finite state stops ``step``/``run`` with :class:`SimulationDiverg
 the step (counted from the last reset, 1 = the first), the vehicle and the quantity; the state
 stays at the last finite step.
 
+Sensors (``sensors=True`` or a ``SensorParams``): after every step the vehicle's sensors
+(:mod:`twing_sim.sensors`; streams ``"sensors.<name>"`` of each vehicle's seed, so a batch
+equals single runs bit for bit) sample the state at the step's end; ``sensors()`` returns the
+held readings. The accelerometer's CG acceleration is the step's mean, (v_end - v_start) / dt:
+exactly the RK4-weighted average of (aero + ground + gravity) / m over the step (what a
+delta-velocity IMU integrates), so at rest it reads R^T (0 - g) = (+9.81, 0, 0) body on the tail;
+the angular acceleration is (omega_end - omega_start) / dt likewise. The reset reading takes the
+initial state as unaccelerated. Baro and GPS altitude use ``origin_altitude_m`` as the home
+altitude (the plant's ISA density does too), GPS latitude/longitude the sensors' default home.
+
 Log: an in-memory flight log (``record=True``, the default): ``log()`` returns a dict of
 numpy arrays, one row per step (leading axes (steps, N), or (steps,) without a batch).
 Saving to Parquet is not implemented yet.
@@ -67,6 +77,7 @@ from twing_sim.rigid_body import (
     rk4_combine,
     rk4_stage,
 )
+from twing_sim.sensors import SensorParams, SensorReadings, Sensors
 from twing_sim.wind import Wind, WindParams, wind_kernel
 
 __all__ = ["Commands", "SimulationDiverged", "Simulator", "State"]
@@ -309,7 +320,8 @@ class Simulator:
                  ground_slip_speed_mps: float = 0.02,
                  throttle_time_constant_s: float | None = None,
                  parallel: bool | None = None, mass_scale=1.0, aero_scale=1.0,
-                 cg_offset_m=(0.0, 0.0, 0.0)) -> None:
+                 cg_offset_m=(0.0, 0.0, 0.0),
+                 sensors: bool | SensorParams = False) -> None:
         if batch is not None and (isinstance(batch, bool) or int(batch) != batch or batch < 1):
             raise ValueError(f"batch = {batch!r}: must be None or an int >= 1")
         if not (dt > 0.0 and math.isfinite(dt)):
@@ -344,6 +356,7 @@ class Simulator:
         self.variation = np.zeros((self.n, 5))
         self.set_variation(mass_scale=mass_scale, aero_scale=aero_scale, cg_offset_m=cg_offset_m)
         self._fast: tuple | None = None
+        self._sensors = self._make_sensors(sensors)
         self._first_reset = True
         self.reset()
 
@@ -413,7 +426,47 @@ class Simulator:
         self._first_reset = False
         self._rpm = np.ascontiguousarray(self._initial_rpm())
         self._log: list[tuple] = []
+        if self._sensors is not None:
+            x = self._x
+            self._readings = self._sensors.reset(x[:, 0:3], x[:, 3:6], 0.0, x[:, 6:10],
+                                                 x[:, 10:13])
         return self.state()
+
+    # ----------------------------------------------------------------- sensors
+    def _make_sensors(self, sensors: bool | SensorParams) -> Sensors | None:
+        self.sensor_params: SensorParams | None = None
+        if sensors is False or sensors is None:
+            return None
+        if sensors is True:
+            sensors = SensorParams.from_vehicle(self.vehicle, self.dt,
+                                                home_alt_m=self.origin_altitude_m)
+        if not isinstance(sensors, SensorParams) or sensors.dt_s != self.dt:
+            raise ValueError(f"sensors = {sensors!r}: expected True, False or a SensorParams "
+                             f"made for dt = {self.dt} s")
+        self.sensor_params = sensors
+        return Sensors(sensors, batch=self.n, seed=self.seeds)
+
+    def _update_sensors(self, x_before: np.ndarray, logs: tuple, steps: int) -> None:
+        """Step the sensors through ``steps`` rows of a kernel's ``logs`` (state after each
+        step, wind held over it); ``x_before`` is the state before the first of them."""
+        log_x, log_w = logs[1], logs[9]
+        prev = x_before
+        for s in range(steps):
+            x = log_x[s]
+            acc = (x[:, 3:6] - prev[:, 3:6]) / self.dt
+            alpha = (x[:, 10:13] - prev[:, 10:13]) / self.dt
+            self._readings = self._sensors.step(x[:, 0:3], x[:, 3:6], acc, x[:, 6:10],
+                                                x[:, 10:13], alpha, log_w[s])
+            prev = x
+
+    def sensors(self) -> SensorReadings:
+        """The held sensor readings after the last step (or the reset), ``fresh`` set for the
+        sensors that updated in it; without a batch the fields lose their leading axis.
+        Needs ``sensors=True``."""
+        if self._sensors is None:
+            raise RuntimeError("sensors(): build the Simulator with sensors=True")
+        r = self._readings
+        return SensorReadings(*(a[0] for a in r)) if self.single else r
 
     def _initial_rpm(self) -> np.ndarray:
         x = self._x
@@ -467,7 +520,8 @@ class Simulator:
         done = 0
         while done < n:
             k = min(n - done, blocks.rows - 1 - int(blocks.cursor.max()))
-            logs = self._log_arrays(k if self.record else 0)
+            logs = self._log_arrays(k if self.record or self._sensors is not None else 0)
+            x_before = self._x.copy() if self._sensors is not None else None
             wind_s = (self.wind.state, blocks.buffer, blocks.cursor,
                       self.wind.turbulence_ned_mps)
             args = (k, self.steps, self.t0, self.dt, self._x, self._thr, self._defl,
@@ -491,6 +545,8 @@ class Simulator:
                     steps, bad_i, bad_j = k, -1, -1
             else:
                 steps, bad_i, bad_j = (int(v) for v in _run_kernel(*args))
+            if self._sensors is not None:
+                self._update_sensors(x_before, logs, steps)
             done += self._account(steps, bad_i, bad_j, logs)
             if int(blocks.cursor.max()) >= blocks.rows // 2:
                 blocks.refill()
@@ -663,7 +719,9 @@ class Simulator:
                 blocks.refill()
                 cursor = int(blocks.cursor.max())
             k = min(n_steps - done, blocks.rows - 1 - cursor)
-            logs = self._log_arrays(k) if self.record else no_logs
+            sensing = self._sensors is not None
+            logs = self._log_arrays(k) if self.record or sensing else no_logs
+            x_before = self._x.copy() if sensing else None
             if self.parallel:
                 kernel(len(result), k, self.steps, *tail, logs, result)
                 bad = np.flatnonzero(result[:, 1] >= 0)
@@ -675,6 +733,8 @@ class Simulator:
                     steps, bad_i, bad_j = k, -1, -1
             else:
                 steps, bad_i, bad_j = kernel(k, self.steps, *tail, logs)
+            if sensing:
+                self._update_sensors(x_before, logs, steps)
             done += self._account(steps, bad_i, bad_j, logs)
 
 

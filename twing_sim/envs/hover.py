@@ -148,12 +148,10 @@ class TwingEnv(gym.Env):
             return
         self._unsaved = False
         path = self.core.sim.save_log(self.record_path)
-        try:
-            from twing_sim import replay
-        except ImportError:  # rerun-sdk not installed, or replay not there yet
-            return
-        if hasattr(replay, "save_rrd"):
-            replay.save_rrd(path, Path(path).with_suffix(".rrd"))
+        from twing_sim.replay import log_to_rrd
+
+        sim = self.core.sim
+        log_to_rrd(sim.log(), sim.vehicle, Path(path).with_suffix(".rrd"))
 
 
 class HoverEnv(TwingEnv):
