@@ -2,8 +2,9 @@
 ``train`` extra: ``pip install torch==2.13.0`` first, then ``pip install -e '.[train]'``) and
 compare it with the reference hover controller on the same seeds.
 
-The reference is the PD law of ``tests/test_envs.py`` (``reference_hover_policy``) through the
-env's "rates" action mode, until the designed ``controllers`` hover controller replaces it.
+The reference is the designed hover controller (``controllers.HoverController``, LQR from the
+plant's trim + linearisation) through the env's "actuators" action mode
+(``twing_sim.envs.reference.DesignedHoverPolicy``), on the same seeds.
 Prints the learning curve (mean evaluation return per round) and the comparison as a table,
 then one JSON line.
 
@@ -85,12 +86,17 @@ def sb3_vec_env(vector_env, seed: int):
     return Adapter()
 
 
-def evaluate(policy, seeds, database) -> float:
-    """Mean return of ``policy(obs) -> action`` over one episode per seed."""
-    env = gym.make("twing_sim/Hover-v0", database=database)
+def evaluate(policy, seeds, database, **env_options) -> float:
+    """Mean return of ``policy(obs) -> action`` over one episode per seed (``policy.reset()``
+    after each env reset when it has one)."""
+    env = gym.make("twing_sim/Hover-v0", database=database, **env_options)
+    if callable(policy) and hasattr(policy, "bind"):
+        policy = policy.bind(env)
     total = []
     for s in seeds:
         obs, _ = env.reset(seed=int(s))
+        if hasattr(policy, "reset"):
+            policy.reset()
         ret, done = 0.0, False
         while not done:
             obs, r, terminated, truncated, _ = env.step(policy(obs))
@@ -100,13 +106,25 @@ def evaluate(policy, seeds, database) -> float:
     return float(np.mean(total))
 
 
+class _Designed:
+    """Binds a ``DesignedHoverPolicy`` to the evaluation env."""
+
+    def bind(self, env):
+        from twing_sim.envs.reference import DesignedHoverPolicy
+
+        return DesignedHoverPolicy(env)
+
+    def __call__(self, obs):  # pragma: no cover (bound first)
+        raise RuntimeError("bind() first")
+
+
 def train_and_evaluate(total_timesteps: int = 500_000, n_envs: int = 16, database=None,
                        eval_seeds=range(5), rounds: int = 5, seed: int = 0) -> TrainResult:
     """PPO on the vector env (``n_envs`` sub-envs over one batched Simulator), evaluated
     deterministically on ``eval_seeds`` before training and after each of ``rounds``."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
-    from test_envs import reference_hover_policy
+
 
     venv = VecMonitor(sb3_vec_env(gym.make_vec("twing_sim/Hover-v0", num_envs=n_envs,
                                                database=database), seed))
@@ -122,8 +140,7 @@ def train_and_evaluate(total_timesteps: int = 500_000, n_envs: int = 16, databas
         curve.append(((k + 1) * (total_timesteps // rounds), evaluate(policy, eval_seeds,
                                                                       database)))
         print(f"  {curve[-1][0]:>9,} steps: mean return {curve[-1][1]:8.1f}", file=sys.stderr)
-    trim = gym.make("twing_sim/Hover-v0", database=database).unwrapped.core.trim_throttle
-    ref = evaluate(lambda o: reference_hover_policy(o, trim), eval_seeds, database)
+    ref = evaluate(_Designed(), eval_seeds, database, action_mode="actuators")
     return TrainResult(tuple(curve), curve[0][1], curve[-1][1], ref)
 
 

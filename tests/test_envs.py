@@ -159,6 +159,35 @@ def test_reference_hover_policy_beats_random(db):
     assert all(term for _, term, _ in rnd)
 
 
+def _designed_controller_episode(env, seed):
+    """One episode flown by the designed hover controller through the env's actions."""
+    from twing_sim.envs.reference import DesignedHoverPolicy
+
+    policy = DesignedHoverPolicy(env)
+    env.reset(seed=seed)
+    policy.reset()
+    total, done, terminated = 0.0, False, False
+    obs = None
+    while not done:
+        obs, r, terminated, truncated, _ = env.step(policy(obs))
+        total += r
+        done = terminated or truncated
+    return total, terminated
+
+
+def test_designed_hover_controller_beats_random(db):
+    """The designed hover controller, driven through the env's action interface, keeps every
+    episode of 4 seeds to the time limit, earns >= 80 % of the maximum return (2500) and
+    more than 3x the mean return of random actions."""
+    env = gym.make("twing_sim/Hover-v0", database=db, action_mode="actuators")
+    runs = [_designed_controller_episode(env, s) for s in range(4)]
+    rnd = [_episode(env, s, lambda o: env.action_space.sample()) for s in range(4)]
+    assert not any(term for _, term in runs)
+    mean = np.mean([r for r, _ in runs])
+    assert mean >= 0.8 * 2500, mean
+    assert mean > 3.0 * np.mean([r for r, _, _ in rnd])
+
+
 def test_crash_terminates_and_time_limit_truncates(db):
     env = gym.make("twing_sim/Hover-v0", database=db, action_mode="actuators",
                    wind_speed_mps=(0.0, 0.0), turbulence_w20_mps=(0.0, 0.0))
