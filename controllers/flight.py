@@ -15,13 +15,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from controllers.design import Schedule, design_flight_schedule, design_hover_schedule
 from controllers.hover import HoverController, HoverReference, state_vector
 from controllers.lqr import ScheduledLqr
 from controllers.mixer import Mixer
-from twing_sim.quaternion import quat_from_axis_angle, quat_multiply
 from twing_sim.simulator import Commands, State
 from twing_sim.trim import PlantModel
 
@@ -39,10 +39,28 @@ class FlightReference:
     position_ned_m: np.ndarray | None = None
 
 
-def _nlerp(q0: np.ndarray, q1: np.ndarray, w: float) -> np.ndarray:
-    q1 = q1 if float(q0 @ q1) >= 0.0 else -q1
-    q = (1.0 - w) * q0 + w * q1
-    return q / np.linalg.norm(q)
+@nb.njit(cache=True)
+def _reference_kernel(quats, i, j, w, psi, speed, down, x, track_point, out):
+    """The reference state (module docstring) into ``out`` (13,): the trim attitude nlerp'ed
+    between schedule points i, j, turned by the heading psi; velocity ``speed`` along psi;
+    position: ``track_point`` slid along the track to the vehicle (updated in place), at
+    ``down``; zero rates."""
+    sign = 1.0 if quats[i] @ quats[j] >= 0.0 else -1.0
+    q = (1.0 - w) * quats[i] + w * sign * quats[j]
+    q /= np.sqrt(q @ q)
+    c, s = math.cos(0.5 * psi), math.sin(0.5 * psi)  # yaw(psi) (x) q
+    out[6] = c * q[0] - s * q[3]
+    out[7] = c * q[1] - s * q[2]
+    out[8] = c * q[2] + s * q[1]
+    out[9] = c * q[3] + s * q[0]
+    hn, he = math.cos(psi), math.sin(psi)
+    along = (x[0] - track_point[0]) * hn + (x[1] - track_point[1]) * he
+    track_point[0] += along * hn
+    track_point[1] += along * he
+    track_point[2] = down
+    out[0], out[1], out[2] = track_point[0], track_point[1], track_point[2]
+    out[3], out[4], out[5] = speed * hn, speed * he, 0.0
+    out[10] = out[11] = out[12] = 0.0
 
 
 class CruiseController:
@@ -67,16 +85,13 @@ class CruiseController:
 
     def reference_state(self, x: np.ndarray, ref: FlightReference) -> np.ndarray:
         i, j, w = self.law.schedule.weights(ref.airspeed_mps)
-        q0 = _nlerp(self._quats[i], self._quats[j], w)
-        q = quat_multiply(quat_from_axis_angle([0.0, 0.0, 1.0], ref.heading_rad), q0)
-        h = np.array([math.cos(ref.heading_rad), math.sin(ref.heading_rad), 0.0])
         if self.track_point is None:
-            self.track_point = x[0:3].copy()
-        # slide the reference point along the track to the vehicle: no along-track error
-        p = self.track_point + float((x[0:3] - self.track_point) @ h) * h
-        p[2] = ref.down_m
-        self.track_point = p
-        return np.concatenate([p, ref.airspeed_mps * h, q, np.zeros(3)])
+            self.track_point = np.array(x[0:3], dtype=np.float64)
+        out = np.empty(13)
+        _reference_kernel(self._quats, int(i), int(j), float(w), float(ref.heading_rad),
+                          float(ref.airspeed_mps), float(ref.down_m),
+                          np.ascontiguousarray(x, dtype=np.float64), self.track_point, out)
+        return out
 
     def match(self, estimate: State, ref: FlightReference, inputs_now) -> None:
         x = state_vector(estimate)

@@ -15,6 +15,7 @@ demonstrator cannot hover on one engine: ``hover-engine-out`` documents the outc
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -49,7 +50,8 @@ class HoverController:
         self.law = ScheduledLqr(schedule, mixer, dt_s)
         self.n_prop, self.dt_s = n_prop, float(dt_s)
         tilts = np.array([p.trim.tilt_into_wind_rad for p in schedule.points])
-        self._tilt_table = (np.maximum.accumulate(tilts), schedule.values)
+        self._tilt_table = (tuple(np.maximum.accumulate(tilts).tolist()),
+                            tuple(schedule.values.tolist()))
         self._wind_alpha = 1.0 - math.exp(-self.dt_s / wind_filter_s)
         self._heading = (math.nan, np.zeros(4))
         self.reset()
@@ -83,8 +85,8 @@ class HoverController:
     def match(self, estimate: State, reference: HoverReference, inputs_now) -> None:
         """Bumpless start from the per-actuator ``inputs_now`` (e.g. the trim controls)."""
         x = state_vector(estimate)
-        self.wind_estimate_mps = float(np.interp(
-            self.tilt_from_vertical(estimate.quat_body_to_ned_wxyz), *self._tilt_table))
+        self.wind_estimate_mps = _interp(
+            self.tilt_from_vertical(estimate.quat_body_to_ned_wxyz), *self._tilt_table)
         self.law.match(x, self.reference_state(reference), reference.heading_rad,
                        self.wind_estimate_mps, self.law.mixer.to_virtual(inputs_now))
 
@@ -96,7 +98,7 @@ class HoverController:
     def update(self, t_s: float, estimate: State, reference: HoverReference) -> Commands:
         x, x_ref = state_vector(estimate), self.reference_state(reference)
         tilt = self.tilt_from_vertical(estimate.quat_body_to_ned_wxyz)
-        wind = float(np.interp(tilt, *self._tilt_table))
+        wind = _interp(tilt, *self._tilt_table)
         self.wind_estimate_mps += self._wind_alpha * (wind - self.wind_estimate_mps)
         u = self.law.update(x, x_ref, reference.heading_rad, self.wind_estimate_mps)
         if self.failed_engine is not None:
@@ -104,6 +106,17 @@ class HoverController:
             # overwhelms the rudders, so both engines idle and the surfaces hold the attitude
             u[:self.n_prop] = 0.0
         return Commands(throttle=u[:self.n_prop], surfaces_rad=u[self.n_prop:])
+
+
+def _interp(x: float, xs: tuple[float, ...], ys: tuple[float, ...]) -> float:
+    """``numpy.interp`` (clamped ends) for a short table, without numpy's call overhead."""
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[-1]:
+        return ys[-1]
+    j = bisect.bisect_right(xs, x) - 1
+    span = xs[j + 1] - xs[j]
+    return ys[j] if span <= 0.0 else ys[j] + (x - xs[j]) / span * (ys[j + 1] - ys[j])
 
 
 def state_vector(estimate: State) -> np.ndarray:

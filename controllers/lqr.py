@@ -20,6 +20,7 @@ import numpy as np
 
 from controllers.design import Schedule
 from controllers.mixer import Mixer
+from twing_sim.simulator import compiled_entry
 
 __all__ = ["ScheduledLqr"]
 
@@ -128,11 +129,28 @@ class ScheduledLqr:
         self._inputs = np.empty(mixer.matrix.shape[0])
         self.applied = np.empty(6)
         self.limited = False
+        self._kernel = None
         self.reset()
 
     def reset(self) -> None:
         self.integral = np.zeros(len(self.integrated))
         self.actuator = self._v_trim[0].copy()
+
+    @property
+    def integral(self) -> np.ndarray:
+        return self._integral
+
+    @integral.setter
+    def integral(self, value) -> None:  # the kernel updates it in place: keep its type
+        self._integral = np.ascontiguousarray(value, dtype=np.float64).copy()
+
+    @property
+    def actuator(self) -> np.ndarray:
+        return self._actuator
+
+    @actuator.setter
+    def actuator(self, value) -> None:
+        self._actuator = np.ascontiguousarray(value, dtype=np.float64).copy()
 
     def gains_at(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         i, j, w = self.schedule.weights(s)
@@ -160,11 +178,15 @@ class ScheduledLqr:
         applied virtual inputs and the saturation flag in ``applied``, ``limited``)."""
         i, j, w = self.schedule.weights(s)
         m = self.mixer
-        self.limited = law_kernel(x, x_ref, psi_rad, self._gains, self._v_trim, i, j, w,
-                                  self._kept, self._integrated, self.integral, self.actuator,
-                                  self._lag, m.matrix, self._inverse, m.lower, m.upper,
-                                  m.throttle_ports[0], m.throttle_ports[1], self.dt_s,
-                                  self.integral_limit, self._inputs, self.applied)
+        args = (np.ascontiguousarray(x, dtype=np.float64),
+                np.ascontiguousarray(x_ref, dtype=np.float64), float(psi_rad), self._gains,
+                self._v_trim, int(i), int(j), float(w), self._kept, self._integrated,
+                self.integral, self.actuator, self._lag, m.matrix, self._inverse, m.lower,
+                m.upper, int(m.throttle_ports[0]), int(m.throttle_ports[1]), self.dt_s,
+                self.integral_limit, self._inputs, self.applied)
+        if self._kernel is None:  # skip numba's per-call dispatch from the second call on
+            self._kernel = compiled_entry(law_kernel, args)
+        self.limited = self._kernel(*args)
         return self._inputs.copy()
 
 

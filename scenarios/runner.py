@@ -14,6 +14,7 @@ engines. A diverged plant ends the run (recorded, never raised). Returns a ``Sce
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from dataclasses import dataclass
@@ -67,7 +68,7 @@ def _reference_at(sc: Scenario, t: float):
     """(position or None, velocity feed-forward, heading, airspeed) at t: linear between the
     set-points, held after the last."""
     refs = sc.reference
-    j = int(np.searchsorted([r.t_s for r in refs], t, side="right")) - 1
+    j = bisect.bisect_right(sc.reference_times_s, t) - 1
     a = refs[max(j, 0)]
     b = refs[min(j + 1, len(refs) - 1)]
     if j < 0 or b is a or b.t_s <= a.t_s:
@@ -157,29 +158,34 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
     feet = sim.ground.foot_position_body_m
     ground_z = sim.ground.ground_z_ned_m
     est_pos = np.array(state.position_ned_m)
+    dropouts = [f for f in sc.faults if f.kind == "sensor-dropout"]
+    landing_start = math.inf if sc.landing_start_s is None else sc.landing_start_s
     lo, hi = controller_limits(model)
     live_every = max(1, round(live_every_s / dt_c))
+    idle = Commands()
     for i in range(n_updates):
         t = i * dt_c
-        x = np.concatenate([state.position_ned_m, state.velocity_ned_mps,
-                            state.quat_body_to_ned_wxyz, state.omega_body_radps])
+        x = sim.state_array[0].copy()
         rows.append(x)
-        est_pos = _estimate_position(sc, t, dt_c, state, est_pos)
-        estimate = State(t, est_pos, state.velocity_ned_mps, state.quat_body_to_ned_wxyz,
-                         state.omega_body_radps, state.rpm, state.surface_deflection_rad)
+        if dropouts:
+            est_pos = _estimate_position(dropouts, t, dt_c, state, est_pos)
+            estimate = State(t, est_pos, state.velocity_ned_mps, state.quat_body_to_ned_wxyz,
+                             state.omega_body_radps, state.rpm, state.surface_deflection_rad)
+        else:
+            estimate = state
         ref = _reference_object(sc, t, state)
         cmd = controller.update(t, estimate, ref)
         refs.append(_ref_position(ref))
         ref_speed.append(getattr(ref, "airspeed_mps", 0.0))
         ref_heading.append(ref.heading_rad)
-        cmd = _apply_faults(sc, sim, t, cmd)
-        _notify(sc, sim, controller, t)
-        height = _lowest_foot_height(x, feet, ground_z)
-        landing = sc.landing_start_s is not None and t >= sc.landing_start_s
-        if landing and touchdown is None and height <= 0.01:
+        if sc.faults:
+            cmd = _apply_faults(sc, sim, t, cmd)
+            _notify(sc, sim, controller, t)
+        if touchdown is None and landing_start <= t \
+                and _lowest_foot_height(x, feet, ground_z) <= 0.01:
             touchdown = i
         if touchdown is not None:
-            cmd = Commands()
+            cmd = idle
         inputs.append(np.concatenate([np.broadcast_to(cmd.throttle, (model.n_prop,)),
                                       np.broadcast_to(cmd.surfaces_rad, (model.n_surf,))]))
         try:
@@ -215,10 +221,10 @@ def controller_limits(model: PlantModel) -> tuple[np.ndarray, np.ndarray]:
             np.concatenate([np.ones(model.n_prop), lim[:, 1]]))
 
 
-def _estimate_position(sc: Scenario, t: float, dt_c: float, state: State,
+def _estimate_position(dropouts, t: float, dt_c: float, state: State,
                        previous: np.ndarray) -> np.ndarray:
-    for f in sc.faults:
-        if f.kind == "sensor-dropout" and f.start_s <= t < f.end_s:
+    for f in dropouts:
+        if f.start_s <= t < f.end_s:
             return previous + np.asarray(state.velocity_ned_mps) * dt_c
     return np.array(state.position_ned_m, dtype=float)
 

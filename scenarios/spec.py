@@ -146,6 +146,10 @@ class Scenario:
     metrics: tuple[MetricSpec, ...]
 
     @property
+    def reference_times_s(self) -> tuple[float, ...]:
+        return tuple(r.t_s for r in self.reference)
+
+    @property
     def steps_per_update(self) -> int:
         return max(1, round(1.0 / (self.control_rate_hz * self.dt_s)))
 

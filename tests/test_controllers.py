@@ -116,3 +116,29 @@ def test_hover_controller_holds_the_trim_and_rejects_an_offset(model, hover_sche
         st = sim.run(2, ctl.update(st.t_s, st, ref))
     assert np.linalg.norm(st.position_ned_m - ref.position_ned_m) < 0.05
     assert np.linalg.norm(st.velocity_ned_mps) < 0.05
+
+
+def test_compiled_flight_reference_matches_the_quaternion_algebra():
+    """``_reference_kernel`` against twing_sim.quaternion: nlerp of the trims, then yaw(psi)
+    (x) q; the track point slides along the heading to the vehicle's along-track position."""
+    from controllers.flight import _reference_kernel
+    from twing_sim.quaternion import quat_from_axis_angle, quat_multiply
+
+    rng = np.random.default_rng(0)
+    quats = rng.normal(size=(3, 4))
+    quats /= np.linalg.norm(quats, axis=1)[:, None]
+    for psi, w in ((0.7, 0.3), (-2.5, 0.9)):
+        x, tp = rng.normal(size=13), rng.normal(size=3)
+        tp0, out = tp.copy(), np.empty(13)
+        _reference_kernel(quats, 0, 1, w, psi, 20.0, -30.0, x, tp, out)
+        q1 = quats[1] if quats[0] @ quats[1] >= 0 else -quats[1]
+        q = (1 - w) * quats[0] + w * q1
+        q /= np.linalg.norm(q)
+        np.testing.assert_allclose(out[6:10], quat_multiply(
+            quat_from_axis_angle([0, 0, 1], psi), q), atol=1e-12)
+        h = np.array([math.cos(psi), math.sin(psi), 0.0])
+        p = tp0 + ((x[:3] - tp0) @ h) * h
+        p[2] = -30.0
+        np.testing.assert_allclose(out[0:3], p, atol=1e-12)
+        np.testing.assert_allclose(out[3:6], 20.0 * h, atol=1e-12)
+        np.testing.assert_allclose(tp, p, atol=1e-12)

@@ -41,6 +41,9 @@ def test_scenario_passes(name, database):
     failed = {k: m for k, m in r.metrics.items() if not m.passed}
     assert r.passed, failed
     assert r.record.diverged is None
+    # >= 50x on a quiet machine (benchmarks/bench_scenarios.py, README); lenient here, where
+    # the test run shares the cores
+    assert r.realtime_factor > 10.0
     assert r.sim_seconds == pytest.approx(r.scenario.duration_s, abs=0.01) \
         or r.record.touchdown_index is not None
 

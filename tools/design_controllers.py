@@ -40,9 +40,9 @@ def _rows(schedule, label):
         margins = " | ".join(
             f"{_fmt(p.margins[n]['gain_margin_dB'])} dB / {_fmt(p.margins[n]['phase_margin_deg'])}°"
             for n in VIRTUAL_INPUTS[:5])
-        lines.append(f"| {p.schedule_value:g} | {math.degrees(p.trim.pitch_from_horizontal_rad):.1f}"
-                     f" | {np.mean(p.trim.inputs[:2]):.3f} | {slow:.3f} | {zeta:.2f} | "
-                     f"{margins} |")
+        pitch = math.degrees(p.trim.pitch_from_horizontal_rad)
+        lines.append(f"| {p.schedule_value:g} | {pitch:.1f} | {np.mean(p.trim.inputs[:2]):.3f}"
+                     f" | {slow:.3f} | {zeta:.2f} | {margins} |")
     return lines
 
 
