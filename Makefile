@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/twing-sim aero prop --vehicle twing --airspeed 6.096 --alpha 90 --throttle 0.57
+	$(BIN)/twing-sim run hover-crosswind --plot out/hover-crosswind --log out/hover-crosswind.parquet
 
 test: $(STAMP)
 	$(BIN)/ruff check .
@@ -24,6 +24,7 @@ test-slow: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_propeller.py
+	$(BIN)/python benchmarks/bench_scenarios.py --repeats 1
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -116,3 +116,17 @@ def test_cli_run_json_and_exit_code(database, tmp_path, capsys):
         "threshold = 0.5", "threshold = 0.000001"))
     assert main(["run", str(strict), "--database", str(database), "--json"]) == 1
     assert json.loads(capsys.readouterr().out)["passed"] is False
+
+
+def test_hover_gusts_in_moderate_turbulence(database):
+    """The issue's second figure: in moderate turbulence (MIL-HDBK-1797 W20 = 30 kt) the
+    position error stays <= 3 m."""
+    from dataclasses import replace
+
+    sc = load_scenario("hover-gusts")
+    sc = replace(sc, wind=replace(sc.wind, turbulence="moderate"),
+                 metrics=tuple(replace(m, threshold=3.0) if m.name == "horizontal_error_max"
+                               else m for m in sc.metrics))
+    r = run_scenario(sc, database=database)
+    assert r.metrics["horizontal_error_max"].value <= 3.0, r.metrics
+    assert r.passed

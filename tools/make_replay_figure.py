@@ -1,8 +1,8 @@
 """The README's picture of the default replay view, drawn with matplotlib from an .rrd.
 
 rerun's viewer cannot render headless here, so this draws the same entity data as the
-default blueprint shows: it flies a real run (the ``twing`` on the test database, standing
-on its tail, throttle 0.7 for 3 s: a take-off that pitches over), converts its log with
+default blueprint shows: it flies a real run (the ``takeoff-hover-land`` scenario on the
+cached medium database, its designed controller in the loop), converts its log with
 ``twing_sim.replay.log_to_rrd`` (thrust from the database), reads the .rrd back with rerun's
 reader (``replay.read_rrd``) and plots from what it read: on the left the 3-D view (ENU) --
 the vehicle's meshes placed by the ``world/vehicle`` transform at four instants, elevons
@@ -10,7 +10,7 @@ rotated by their logged transforms, the trajectory line, the thrust and aero-for
 at the last instant --, on the right the position, Euler-angle, throttle/rpm and force
 plots. It is not a screenshot of the viewer.
 
-Run:  python tools/make_replay_figure.py [--out docs/replay/default_view.png]
+Run:  python tools/make_replay_figure.py [--scenario NAME] [--out docs/replay/default_view.png]
 """
 
 from __future__ import annotations
@@ -27,10 +27,8 @@ sys.path.insert(0, str(ROOT))
 
 from scipy.spatial.transform import Rotation  # noqa: E402
 
+from scenarios.runner import run_scenario  # noqa: E402
 from twing_sim import aero_cache, replay  # noqa: E402
-from twing_sim.simulator import Commands, Simulator  # noqa: E402
-
-RUN_S, THROTTLE, DT = 3.0, 0.7, 0.004
 
 
 def _mesh(rrd: dict, entity: str) -> np.ndarray:
@@ -89,7 +87,8 @@ def _draw(rrd: dict, out: Path, names: dict) -> None:
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")
     ax.set_zlabel("up (m)")
-    ax.set_title("world (ENU): vehicle at t = 0, 1, 2, 3 s")
+    ax.set_title("world (ENU): vehicle at " + ", ".join(
+        f"{t[k]:.0f}" for k in np.linspace(0, len(t) - 1, 4).astype(int)) + " s")
     ax.legend(loc="upper left")
     ax.view_init(elev=15, azim=-35)
     plots = (("position_ned_m", "position NED (m)"), ("attitude/euler_zyx_deg",
@@ -105,8 +104,9 @@ def _draw(rrd: dict, out: Path, names: dict) -> None:
         a.legend(fontsize=7, loc="best")
         a.grid(alpha=0.3)
     fig.axes[-1].set_xlabel("sim_time (s)")
-    fig.suptitle("twing-sim replay: take-off at throttle 0.7 (test database), drawn from the "
-                 ".rrd's entities with matplotlib (not a viewer screenshot)", fontsize=10)
+    fig.suptitle(f"twing-sim replay: scenario {names['scenario']} (medium database), drawn "
+                 "from the .rrd's entities with matplotlib (not a viewer screenshot)",
+                 fontsize=10)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=90)
@@ -115,14 +115,14 @@ def _draw(rrd: dict, out: Path, names: dict) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "docs/replay/default_view.png")
+    ap.add_argument("--scenario", default="takeoff-hover-land")
     args = ap.parse_args()
-    db = aero_cache.test_database()
-    sim = Simulator.from_vehicle("twing", database=db, dt=DT, seed=0)
-    sim.run(int(round(RUN_S / DT)), Commands(throttle=[THROTTLE] * sim.n_prop))
+    db = aero_cache.load_or_build("twing", grid="medium")
+    sim = run_scenario(args.scenario, database=db).simulator
     with tempfile.TemporaryDirectory() as tmp:
         rrd = replay.read_rrd(replay.log_to_rrd(sim.log(), sim.vehicle, Path(tmp) / "r.rrd",
                                                 database=db))
-    _draw(rrd, args.out, {"props": sim.vehicle.propeller_names})
+    _draw(rrd, args.out, {"props": sim.vehicle.propeller_names, "scenario": args.scenario})
     print(args.out)
     return 0
 
