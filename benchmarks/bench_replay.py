@@ -12,6 +12,10 @@ The overhead is (live - plain) / plain in
 process CPU time (every thread, rerun's file writer included; wall-clock is shown too but on
 a shared machine it is mostly noise), the medians of ``--repeats`` interleaved runs of each;
 the issue's target is <= 20 %.
+Then what ``twing-sim run SCENARIO --rerun FILE`` pays: the ``hover-crosswind`` scenario (its
+designed controller in the loop, a record every 4 s of sim time, thrust arrows from the
+database, as the command does) with and without the live recorder: the flight loop's
+wall-clock time, medians of interleaved runs (``--repeats``), on the cached medium database.
 Then the conversion of a 60 s log (``log_to_rrd``), with and without the
 thrust lookup. The database is the test suite's (``aero_cache.test_database()``) unless
 ``--db FILE``. Prints a table, then one JSON line.
@@ -30,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from scenarios.runner import run_scenario
 from twing_sim import aero_cache
 from twing_sim.replay import LiveRecorder, log_to_rrd
 from twing_sim.simulator import Commands, Simulator
@@ -61,6 +66,24 @@ def _fly(sim: Simulator, steps: int, recorder: LiveRecorder | None, every: int,
     return time.perf_counter() - t0, time.process_time() - c0
 
 
+def _scenario_overhead(repeats: int, tmp: Path) -> tuple[float, float]:
+    """``twing-sim run hover-crosswind`` with and without ``--rerun``: the median flight-loop
+    wall-clock seconds (plain, live)."""
+    db = aero_cache.load_or_build("twing", grid="medium")
+    vehicle = Simulator.from_vehicle("twing", database=db).vehicle
+    plain, live = [], []
+    for r in range(repeats + 1):
+        a = run_scenario("hover-crosswind", database=db)
+        rec = LiveRecorder(tmp / f"scenario{r}.rrd", vehicle, database=db)
+        b = run_scenario("hover-crosswind", database=db, live=rec.record)
+        t0 = time.perf_counter()
+        rec.close()
+        if r:  # the first pair warms the caches
+            plain.append(a.seconds)
+            live.append(b.seconds + time.perf_counter() - t0)
+    return statistics.median(plain), statistics.median(live)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--db", type=Path, help="aero database (default: the test database)")
@@ -83,6 +106,7 @@ def main() -> int:
                                                              sim.vehicle), e,
                                   tmp / "log.parquet"))
         size = (tmp / f"live{every[0]}_0.rrd").stat().st_size
+        sc_plain, sc_live = _scenario_overhead(args.repeats, tmp)
         cpu_plain = statistics.median(c for _, c in plain)
         t_plain = statistics.median(w for w, _ in plain)
         t_live = {e: statistics.median(w for w, _ in v) for e, v in live.items()}
@@ -110,6 +134,11 @@ def main() -> int:
         figures[f"live_overhead_every{e}_fraction"] = round(overhead, 4)
     print("  overhead: process CPU time (all threads, rerun's writer included), the less noisy "
           "measure on a shared machine; target <= 20 %")
+    sc_over = (sc_live - sc_plain) / sc_plain
+    print(f"  twing-sim run hover-crosswind: flight {sc_plain:.3f} s plain, {sc_live:.3f} s "
+          f"with --rerun (record every 4 s sim): overhead {100 * sc_over:.1f} % (target <= 20 %)")
+    figures.update(scenario_run_plain_s=round(sc_plain, 4), scenario_run_live_s=round(sc_live, 4),
+                   scenario_live_overhead_fraction=round(sc_over, 4))
     print(f"  live .rrd of the run            {size / 1e6:8.1f} MB")
     print(f"  convert a 60 s log              {conv['no_thrust']:8.3f} s  "
           f"(with thrust lookup {conv['thrust']:.3f} s)")

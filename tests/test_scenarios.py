@@ -130,3 +130,32 @@ def test_hover_gusts_in_moderate_turbulence(database):
     r = run_scenario(sc, database=database)
     assert r.metrics["horizontal_error_max"].value <= 3.0, r.metrics
     assert r.passed
+
+
+def _with_fault(name, fault_toml, tmp_path):
+    base = open(load_scenario(name).source).read()
+    path = tmp_path / f"{name}-fault.toml"
+    path.write_text(base + "\n" + fault_toml)
+    return load_scenario(path)
+
+
+def test_gps_dropout_is_dead_reckoned(database, tmp_path):
+    """A 5 s GPS dropout in the crosswind hover: the position estimate is dead-reckoned from
+    the velocity, so the hover still holds within 0.5 m (RMS)."""
+    sc = _with_fault("hover-crosswind", '[[fault]]\nkind = "sensor-dropout"\ntarget = "gps"\n'
+                                        'start_s = 10.0\nend_s = 15.0\n', tmp_path)
+    r = run_scenario(sc, database=database)
+    assert r.passed, {k: m.value for k, m in r.metrics.items()}
+
+
+def test_floating_surface_and_public_names(database, tmp_path):
+    import controllers
+    import scenarios
+
+    assert controllers.HoverController.__name__ == "HoverController"
+    assert scenarios.run_scenario is run_scenario
+    sc = _with_fault("hover-crosswind", '[[fault]]\nkind = "actuator-floating"\n'
+                                        'target = "rudder_port"\nstart_s = 8.0\n', tmp_path)
+    r = run_scenario(sc, database=database)
+    assert r.record.diverged is None
+    assert r.metrics["horizontal_error_rms"].value <= 0.5
