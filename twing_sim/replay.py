@@ -256,10 +256,11 @@ class _Logger:
         first = len(self.trail)
         self.trail = np.concatenate([self.trail, pos])
         keys = []
-        for k in range(len(t)):
-            if t[k] >= self.next_trail_s:
-                keys.append(k)
-                self.next_trail_s = t[k] + TRAIL_PERIOD_S
+        k = int(np.searchsorted(t, self.next_trail_s - 1e-12))  # t is increasing
+        while k < len(t):  # one pass per keyframe, not per step
+            keys.append(k)
+            self.next_trail_s = t[k] + TRAIL_PERIOD_S
+            k = int(np.searchsorted(t, self.next_trail_s - 1e-12, side="left"))
         if force_last and (not keys or keys[-1] != len(t) - 1):
             keys.append(len(t) - 1)
         strips = []
