@@ -27,6 +27,34 @@ import twing_sim  # noqa: F401  (registers the ids)
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 
+#: Physics steps per env step: the policies act at 50 Hz (the plant steps at 250 Hz), which
+#: shortens the credit-assignment horizon to 500 decisions per 10 s episode.
+FRAME_SKIP = 5
+MAX_RETURN = 500  # one reward <= 1 per env step
+
+
+def _plot(res, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps, ret = zip(*res.curve, strict=True)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(steps, ret, "o-", label="PPO (deterministic evaluation, 5 seeds)")
+    ax.axhline(res.reference_return, color="k", ls="--",
+               label="designed LQR hover controller (same seeds)")
+    ax.axhline(MAX_RETURN, color="gray", lw=0.8, label="maximum")
+    ax.set_xlabel("training env steps")
+    ax.set_ylabel("mean episode return")
+    ax.set_title("twing_sim/Hover-v0: PPO learning curve")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
 @dataclass(frozen=True)
 class TrainResult:
     curve: tuple[tuple[int, float], ...]  # (timesteps, mean evaluation return)
@@ -89,7 +117,8 @@ def sb3_vec_env(vector_env, seed: int):
 def evaluate(policy, seeds, database, **env_options) -> float:
     """Mean return of ``policy(obs) -> action`` over one episode per seed (``policy.reset()``
     after each env reset when it has one)."""
-    env = gym.make("twing_sim/Hover-v0", database=database, **env_options)
+    env = gym.make("twing_sim/Hover-v0", database=database, frame_skip=FRAME_SKIP,
+                   **env_options)
     if callable(policy) and hasattr(policy, "bind"):
         policy = policy.bind(env)
     total = []
@@ -127,6 +156,7 @@ def train_and_evaluate(total_timesteps: int = 500_000, n_envs: int = 16, databas
 
 
     venv = VecMonitor(sb3_vec_env(gym.make_vec("twing_sim/Hover-v0", num_envs=n_envs,
+                                               frame_skip=FRAME_SKIP,
                                                database=database), seed))
     model = PPO("MlpPolicy", venv, n_steps=256, batch_size=1024, learning_rate=3e-4,
                 gamma=0.995, seed=seed, verbose=0, device="cpu")
@@ -150,12 +180,15 @@ def main() -> int:
     ap.add_argument("--envs", type=int, default=16)
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--db", type=Path, help="aero database (default: the cached medium one)")
+    ap.add_argument("--plot", type=Path, help="write the learning curve (PNG) here")
     args = ap.parse_args()
     res = train_and_evaluate(args.timesteps, args.envs, args.db, rounds=args.rounds)
     print(f"  {'timesteps':>10} {'mean return':>12}")
     for steps, ret in res.curve:
         print(f"  {steps:>10,} {ret:>12.1f}")
-    print(f"  reference hover controller: {res.reference_return:.1f} (max 2500)")
+    print(f"  reference hover controller: {res.reference_return:.1f} (max {MAX_RETURN})")
+    if args.plot:
+        _plot(res, args.plot)
     print(json.dumps({"curve": [list(c) for c in res.curve],
                       "reference_return": res.reference_return}))
     return 0
