@@ -261,6 +261,7 @@ def test_short_training_improves_return(db):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
     from train_hover import train_and_evaluate
 
-    result = train_and_evaluate(total_timesteps=60_000, n_envs=16, database=db,
-                                eval_seeds=range(3))
+    # 250k env steps at 50 Hz (frame_skip 5): a full run went 99 -> 401 by 200k (README)
+    result = train_and_evaluate(total_timesteps=250_000, n_envs=16, database=db,
+                                eval_seeds=range(3), rounds=1)
     assert result.final_return > result.initial_return + 100.0
