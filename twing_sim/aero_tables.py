@@ -175,10 +175,10 @@ def _accumulate(data, axes, V, al, be, th, p, q, r, defl, tdiff, defl_axis, n_pr
 
 @nb.njit(cache=True)
 def _lookup_one(tables, i, V, al, be, th, p, q, r, defl, tdiff, ratio, force, moment, rpm,
-                power, nodes, w):
+                power, nodes, w, out):
     """One vehicle (row i of the batch arrays); True if any axis was clamped.
 
-    nodes (16,) uint64 and w (16,) float64 are scratch arrays. In the high table's first
+    nodes (16,) uint64, w (16,) and out (6,) float64 are scratch arrays. In the high table's first
     speed cell the difference between the two tables on the shared plane V_top is blended
     out linearly, value = high(V) + (1 - s) (low(V_top) - high(V_top)), s = (V - V_top) /
     (V_high[1] - V_top): the lookup is continuous across the regime plane for every alpha,
@@ -188,7 +188,6 @@ def _lookup_one(tables, i, V, al, be, th, p, q, r, defl, tdiff, ratio, force, mo
     low_axes = (tables[0], tables[1], tables[2], tables[3])
     high_axes = (tables[5], tables[6], tables[7], tables[8])
     v_top = tables[0][tables[0].shape[0] - 1]
-    out = np.empty(6)
     d = defl[i]
     if V <= v_top or V != V:
         clamped = _accumulate(tables[4], low_axes, V, al, be, th, p, q, r, d, tdiff, defl_axis,
@@ -220,11 +219,11 @@ def _lookup_one(tables, i, V, al, be, th, p, q, r, defl, tdiff, ratio, force, mo
 @nb.njit(cache=True)
 def _lookup_range(tables, V, alpha, beta, throttle, p, q, r, deflection, throttle_diff,
                   density_ratio, out_of_table, force, moment, rpm, power, start, stop):
-    iscr, fscr = np.empty(16, np.uint64), np.empty(16)
+    iscr, fscr, out = np.empty(16, np.uint64), np.empty(16), np.empty(6)
     for i in range(start, stop):
         if _lookup_one(tables, i, V[i], alpha[i], beta[i], throttle[i], p[i], q[i], r[i],
                        deflection, throttle_diff[i], density_ratio[i], force, moment, rpm,
-                       power, iscr, fscr):
+                       power, iscr, fscr, out):
             out_of_table[i] += 1
 
 
@@ -271,7 +270,7 @@ def lookup_kernel(tables, V, alpha, beta, throttle, p, q, r, deflection, throttl
 @nb.njit(cache=True)
 def _forces_range(tables, vel, omega, throttle, defl, ratio, w_mean, w_diff, counter, force,
                   moment, rpm, power, start, stop):
-    nodes, w = np.empty(16, np.uint64), np.empty(16)
+    nodes, w, out = np.empty(16, np.uint64), np.empty(16), np.empty(6)
     for i in range(start, stop):
         V, al, be = _flight_condition_one(vel[i, 0], vel[i, 1], vel[i, 2])
         th = td = 0.0
@@ -280,7 +279,7 @@ def _forces_range(tables, vel, omega, throttle, defl, ratio, w_mean, w_diff, cou
             td += w_diff[j] * throttle[i, j]
         rho = ratio[0] if ratio.shape[0] == 1 else ratio[i]
         if _lookup_one(tables, i, V, al, be, th, omega[i, 0], omega[i, 1], omega[i, 2], defl,
-                       td, rho, force, moment, rpm, power, nodes, w):
+                       td, rho, force, moment, rpm, power, nodes, w, out):
             counter[i] += 1
 
 

@@ -243,14 +243,20 @@ def shaft_power_W(rpm, throttle, params, out):
 def rotor_momentum_body(rpm, momentum_per_radps, out):
     """h (N, 3) body N m s from rpm (N, n_prop) and ``rotor_momentum_per_radps``."""
     for i in range(rpm.shape[0]):
-        hx = hy = hz = 0.0
-        for k in range(rpm.shape[1]):
-            w = rpm[i, k] * RPM_TO_RADPS
-            hx += w * momentum_per_radps[k, 0]
-            hy += w * momentum_per_radps[k, 1]
-            hz += w * momentum_per_radps[k, 2]
-        out[i, 0], out[i, 1], out[i, 2] = hx, hy, hz
+        rotor_momentum_row(rpm, i, momentum_per_radps, out)
     return out
+
+
+@nb.njit(cache=True)
+def rotor_momentum_row(rpm, i, momentum_per_radps, out):
+    """Row i of ``rotor_momentum_body``."""
+    hx = hy = hz = 0.0
+    for k in range(rpm.shape[1]):
+        w = rpm[i, k] * RPM_TO_RADPS
+        hx += w * momentum_per_radps[k, 0]
+        hy += w * momentum_per_radps[k, 1]
+        hz += w * momentum_per_radps[k, 2]
+    out[i, 0], out[i, 1], out[i, 2] = hx, hy, hz
 
 
 @nb.njit(cache=True)

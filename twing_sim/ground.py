@@ -34,8 +34,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-__all__ = ["ContactForces", "GroundParams", "ground_contact", "ground_contact_kernel",
-           "rotation_body_to_ned"]
+__all__ = ["ContactForces", "GroundParams", "contact_row", "ground_contact",
+           "ground_contact_kernel", "rotation_body_to_ned"]
 
 
 class ContactForces(NamedTuple):
@@ -93,8 +93,13 @@ class GroundParams:
 @numba.njit(cache=True)
 def rotation_body_to_ned(q: np.ndarray, r: np.ndarray) -> None:
     """Rotation matrix R (3, 3) of a scalar-first quaternion (normalised here): v_ned = R v_b."""
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    w, x, y, z = q[0] / n, q[1] / n, q[2] / n, q[3] / n
+    _rotation(q[0], q[1], q[2], q[3], r)
+
+
+@numba.njit(cache=True)
+def _rotation(qw: float, qx: float, qy: float, qz: float, r: np.ndarray) -> None:
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    w, x, y, z = qw / n, qx / n, qy / n, qz / n
     r[0, 0] = 1.0 - 2.0 * (y * y + z * z)
     r[0, 1] = 2.0 * (x * y - w * z)
     r[0, 2] = 2.0 * (x * z + w * y)
@@ -116,45 +121,58 @@ def ground_contact_kernel(pos: np.ndarray, vel: np.ndarray, quat: np.ndarray,
     (N, 3)) on F feet; writes force_body, moment_body (N, 3) and foot_force_ned (N, F, 3)."""
     r = np.empty((3, 3))
     for i in range(pos.shape[0]):
-        rotation_body_to_ned(quat[i], r)
-        fx = fy = fz = mx = my = mz = 0.0
-        for j in range(feet.shape[0]):
-            bx, by, bz = feet[j, 0], feet[j, 1], feet[j, 2]
-            pz = pos[i, 2] + r[2, 0] * bx + r[2, 1] * by + r[2, 2] * bz
-            d = pz - ground_z
-            if d <= 0.0:
-                foot_force_ned[i, j, 0] = 0.0
-                foot_force_ned[i, j, 1] = 0.0
-                foot_force_ned[i, j, 2] = 0.0
-                continue
-            wx = omega[i, 1] * bz - omega[i, 2] * by  # omega x r (body)
-            wy = omega[i, 2] * bx - omega[i, 0] * bz
-            wz = omega[i, 0] * by - omega[i, 1] * bx
-            vx = vel[i, 0] + r[0, 0] * wx + r[0, 1] * wy + r[0, 2] * wz
-            vy = vel[i, 1] + r[1, 0] * wx + r[1, 1] * wy + r[1, 2] * wz
-            vz = vel[i, 2] + r[2, 0] * wx + r[2, 1] * wy + r[2, 2] * wz
-            normal = max(k[j] * d + c[j] * vz, 0.0)
-            vt = math.hypot(vx, vy)
-            scale = mu[j] * normal * math.tanh(vt / v_slip) / vt if vt > 0.0 else 0.0
-            f0, f1, f2 = -scale * vx, -scale * vy, -normal
-            foot_force_ned[i, j, 0] = f0
-            foot_force_ned[i, j, 1] = f1
-            foot_force_ned[i, j, 2] = f2
-            gx = r[0, 0] * f0 + r[1, 0] * f1 + r[2, 0] * f2  # R^T F (body)
-            gy = r[0, 1] * f0 + r[1, 1] * f1 + r[2, 1] * f2
-            gz = r[0, 2] * f0 + r[1, 2] * f1 + r[2, 2] * f2
-            fx += gx
-            fy += gy
-            fz += gz
-            mx += by * gz - bz * gy
-            my += bz * gx - bx * gz
-            mz += bx * gy - by * gx
-        force_body[i, 0] = fx
-        force_body[i, 1] = fy
-        force_body[i, 2] = fz
-        moment_body[i, 0] = mx
-        moment_body[i, 1] = my
-        moment_body[i, 2] = mz
+        contact_row(pos[i, 2], vel[i, 0], vel[i, 1], vel[i, 2], quat[i, 0], quat[i, 1],
+                    quat[i, 2], quat[i, 3], omega[i, 0], omega[i, 1], omega[i, 2], feet, k, c,
+                    mu, ground_z, v_slip, r, i, force_body, moment_body, foot_force_ned)
+
+
+@numba.njit(cache=True)
+def contact_row(pz_cg: float, vn: float, ve: float, vd: float, qw: float, qx: float,
+                qy: float, qz: float, wp: float, wq: float, wr: float, feet: np.ndarray,
+                k: np.ndarray, c: np.ndarray, mu: np.ndarray, ground_z: float, v_slip: float,
+                r: np.ndarray, i: int, force_body: np.ndarray, moment_body: np.ndarray,
+                foot_force_ned: np.ndarray) -> None:
+    """``ground_contact_kernel`` for one vehicle given as scalars (CG NED z, NED velocity,
+    quaternion, body rates), writing row i of the outputs; ``r`` (3, 3) is scratch."""
+    _rotation(qw, qx, qy, qz, r)
+    fx = fy = fz = mx = my = mz = 0.0
+    for j in range(feet.shape[0]):
+        bx, by, bz = feet[j, 0], feet[j, 1], feet[j, 2]
+        pz = pz_cg + r[2, 0] * bx + r[2, 1] * by + r[2, 2] * bz
+        d = pz - ground_z
+        if d <= 0.0:
+            foot_force_ned[i, j, 0] = 0.0
+            foot_force_ned[i, j, 1] = 0.0
+            foot_force_ned[i, j, 2] = 0.0
+            continue
+        wx = wq * bz - wr * by  # omega x r (body)
+        wy = wr * bx - wp * bz
+        wz = wp * by - wq * bx
+        vx = vn + r[0, 0] * wx + r[0, 1] * wy + r[0, 2] * wz
+        vy = ve + r[1, 0] * wx + r[1, 1] * wy + r[1, 2] * wz
+        vz = vd + r[2, 0] * wx + r[2, 1] * wy + r[2, 2] * wz
+        normal = max(k[j] * d + c[j] * vz, 0.0)
+        vt = math.hypot(vx, vy)
+        scale = mu[j] * normal * math.tanh(vt / v_slip) / vt if vt > 0.0 else 0.0
+        f0, f1, f2 = -scale * vx, -scale * vy, -normal
+        foot_force_ned[i, j, 0] = f0
+        foot_force_ned[i, j, 1] = f1
+        foot_force_ned[i, j, 2] = f2
+        gx = r[0, 0] * f0 + r[1, 0] * f1 + r[2, 0] * f2  # R^T F (body)
+        gy = r[0, 1] * f0 + r[1, 1] * f1 + r[2, 1] * f2
+        gz = r[0, 2] * f0 + r[1, 2] * f1 + r[2, 2] * f2
+        fx += gx
+        fy += gy
+        fz += gz
+        mx += by * gz - bz * gy
+        my += bz * gx - bx * gz
+        mz += bx * gy - by * gx
+    force_body[i, 0] = fx
+    force_body[i, 1] = fy
+    force_body[i, 2] = fz
+    moment_body[i, 0] = mx
+    moment_body[i, 1] = my
+    moment_body[i, 2] = mz
 
 
 def ground_contact(params: GroundParams, position_ned_m: np.ndarray,
