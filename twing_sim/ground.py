@@ -17,7 +17,8 @@ With R the body-to-NED rotation of ``quat_body_to_ned_wxyz`` and the state of th
   inertia) - for the demonstrator (m = 29.48 kg, r = 0.614 m, I = 1.84 kg m^2, mu = 0.6)
   that is v_s >= 15 dt m/s^2: the default v_s = 0.02 m/s suits steps up to about 1.3 ms
   (checked: RK4 at 1.3 ms settles; at 2 and 4 ms the feet chatter at mm/s to cm/s, bounded
-  by |F_t| <= mu N); raise ``slip_speed_mps`` (or sub-step the contact) for longer steps;
+  by |F_t| <= mu N); raise ``slip_speed_mps`` or sub-step the contact for longer steps
+  (:meth:`GroundParams.rk4_stable_step_s`; the Simulator sub-steps a vehicle near the ground);
 * force on the vehicle F = (F_t, -N) NED per foot; the kernel returns the total force and the
   moment about the CG, sum r x (R^T F), in body axes, and each foot's NED force.
 
@@ -76,6 +77,19 @@ class GroundParams:
     @property
     def n_feet(self) -> int:
         return self.foot_position_body_m.shape[0]
+
+    def rk4_stable_step_s(self, mass_kg: float, inertia_kgm2: np.ndarray,
+                          gravity_mps2: float) -> float:
+        """Longest RK4 step (s) with stable friction standing on the tail (module docstring):
+        2.8 v_s / (mu g (1 + m r^2 / I)), r the largest foot offset along body x from the CG
+        (the lever arm of the friction forces), I the smallest of the inertias about body y
+        and z (the tipping axes). 1.35 ms for the demonstrator at the default v_s."""
+        r = float(np.max(np.abs(self.foot_position_body_m[:, 0])))
+        inertia = float(min(inertia_kgm2[1, 1], inertia_kgm2[2, 2]))
+        mu = float(np.max(self.friction_coefficient))
+        if mu == 0.0:
+            return math.inf
+        return 2.8 * self.slip_speed_mps / (mu * gravity_mps2 * (1.0 + mass_kg * r * r / inertia))
 
     @classmethod
     def from_vehicle(cls, vehicle, ground_z_ned_m: float = 0.0,
