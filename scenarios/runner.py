@@ -1,7 +1,7 @@
 """Run a scenario: plant + designed controller + set-points + faults -> metrics and a verdict.
 
 ``run_scenario(scenario, database=None, seed=None, ...)``: builds the Simulator (the
-scenario's wind, dt; ground friction slip speed >= 15 dt so contact is stable at the step),
+scenario's wind, dt; the Simulator sub-steps ground contact, so any dt is stable on the feet),
 designs the controller from the nominal plant's trim + linearisation, starts from the
 scenario's initial condition (a trimmed hover / level flight of the plant as flown, i.e. with
 any mass / force scaling of ``plant_options``, with a bumpless controller start, or standing
@@ -139,7 +139,6 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
         database = aero_cache.load_or_build(sc.vehicle, grid=sc.database_grid)
     sim = Simulator.from_vehicle(sc.vehicle, dt=sc.dt_s, seed=sc.seed if seed is None else seed,
                                  database=database, wind=_wind_params(sc),
-                                 ground_slip_speed_mps=max(0.02, 15.0 * sc.dt_s),
                                  **(plant_options or {}))
     model = PlantModel.from_simulator(sim)  # what the controller is designed on
     truth = PlantModel.from_simulator(sim, nominal=False)  # what flies (robustness runs)

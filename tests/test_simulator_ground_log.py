@@ -1,0 +1,129 @@
+"""Simulator: ground sub-steps at the default dt = 4 ms (standing still for 60 s, lift-off,
+against the 1 ms run), divergence of overflowing states, the Commands cache, and the log
+kept in blocks (memory ~ the raw data)."""
+
+from __future__ import annotations
+
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from twing_sim import aero_cache
+from twing_sim.simulator import Commands, SimulationDiverged, Simulator, State
+
+
+@pytest.fixture(scope="module")
+def database():
+    return aero_cache.test_database()
+
+
+def _rotation(q):
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def test_ground_substeps_equal_the_1ms_run(database):
+    """At 4 ms a grounded vehicle takes 4 RK4 sub-steps of 1 ms (GroundParams.rk4_stable_step
+    1.35 ms x 0.75 margin); calm and idle (wind, servos, throttle constant) that is the same
+    arithmetic as the dt = 1 ms run the ground model is stable at: equal bit for bit."""
+    a = Simulator.from_vehicle("twing", database=database, dt=0.004, seed=0)
+    b = Simulator.from_vehicle("twing", database=database, dt=0.001, seed=0)
+    assert (a.ground_substeps, b.ground_substeps) == (4, 1)
+    a.run(250)
+    b.run(1000)
+    assert np.array_equal(a.log()["state"], b.log()["state"][3::4])
+
+
+def test_stands_still_at_4ms_for_60s_then_lifts_off(database):
+    sim = Simulator.from_vehicle("twing", database=database, dt=0.004, seed=0)
+    s0 = sim.reset()
+    sim.run(15_000)  # 60 s in one call
+    log = sim.log()
+    x = log["state"]
+    settled = x[250:]  # after 1 s: the idle thrust's sub-mm vertical settling is over
+    assert np.abs(settled[:, 0:3] - settled[0, 0:3]).max() < 1e-3  # no drift: < 1 mm in 59 s
+    assert np.sqrt(np.mean(settled[:, 3:6] ** 2)) < 1e-5  # no jitter (m/s)
+    assert np.abs(settled[:, 10:13]).max() < 1e-5  # rad/s
+    assert np.linalg.norm(x[-1, 0:3] - s0.position_ned_m) < 2e-3
+    # What creep there is, is the regularised Coulomb law of twing_sim.ground in steady
+    # sliding: the idle aero side load F_h on mu N tanh(v / v_s), so v = v_s atanh(F_h/(mu N)).
+    r = _rotation(x[-1, 6:10])
+    f_ned = r @ log["aero_force_body_N"][-1]
+    normal = sim.rigid_body.mass_kg * 9.80665 + f_ned[2]
+    mu, v_s = sim.ground.friction_coefficient[0], sim.ground.slip_speed_mps
+    creep = v_s * np.arctanh(np.hypot(f_ned[0], f_ned[1]) / (mu * normal))
+    assert np.hypot(x[-1, 3], x[-1, 4]) == pytest.approx(creep, rel=0.05)
+    s = sim.run(500, Commands(throttle=1.0))  # 2 s at full throttle
+    assert s0.position_ned_m[2] - s.position_ned_m[2] > 1.0
+
+
+def test_without_substeps_the_feet_chatter_at_4ms(database):
+    """The failure the sub-steps remove (ground.py docstring): one RK4 step of 4 ms."""
+    sim = Simulator.from_vehicle("twing", database=database, dt=0.004, seed=0)
+    sim.ground_substeps = 1  # read when the kernel arguments are rebuilt (at a reset)
+    sim.reset()
+    sim.run(2500)
+    v = sim.log()["state"][250:, 3:6]
+    assert np.sqrt(np.mean(v ** 2)) > 1e-3
+
+
+@pytest.mark.parametrize("batch", [None, 3])
+def test_overflowing_rates_diverge_by_name(database, batch):
+    sim = Simulator.from_vehicle("twing", database=database, batch=batch)
+    start = State(0.0, [0.0, 0.0, -50.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0],
+                  [0.0, 0.0, 0.0], np.zeros(2), np.zeros(4))
+    sim.reset(start)
+    x = sim.state_array.copy()
+    x[-1, 10:13] = 1e15  # was a ZeroDivisionError in the renormalisation
+    sim.reset_vehicles([sim.n - 1], x[-1:])
+    with pytest.raises(SimulationDiverged, match="quat_body_to_ned_wxyz") as info:
+        sim.run(10)
+    assert info.value.step == 1 and info.value.vehicle == sim.n - 1
+    assert sim.steps == 0 and np.array_equal(sim.state_array, x)
+
+
+def test_commands_cache_follows_the_object(database):
+    a = Simulator.from_vehicle("twing", database=database, seed=1, record=False)
+    b = Simulator.from_vehicle("twing", database=database, seed=1, record=False)
+    cmd = Commands(throttle=[0.7, 0.6], surfaces_rad=[0.1, 0.0, -0.1, 0.0])
+    a.step(cmd)
+    a.step_arrays(0.2, 0.0)  # other commands in the arrays: cmd must be applied again
+    a.step(cmd)
+    b.step(Commands(throttle=[0.7, 0.6], surfaces_rad=[0.1, 0.0, -0.1, 0.0]))
+    b.run(1, Commands(throttle=0.2))
+    b.step(Commands(throttle=[0.7, 0.6], surfaces_rad=[0.1, 0.0, -0.1, 0.0]))
+    assert np.array_equal(a.state_array, b.state_array)
+    with pytest.raises(ValueError, match="throttle"):
+        a.step(Commands(throttle=[0.1, 0.2, 0.3]))
+    s = a.step(cmd)
+    assert s.t_s == pytest.approx(4 * a.dt)
+    s.position_ned_m[0] = 99.0  # a State is a snapshot of its own
+    assert a.state_array[0, 0] != 99.0
+
+
+def test_log_blocks_memory_and_equality(database):
+    """20,000 step() calls: the log's memory is ~ the raw rows (it was ~1.5 KB a step, one
+    small chunk per call) in a handful of blocks, equal to one run() bit for bit."""
+    n = 20_000
+    a = Simulator.from_vehicle("twing", database=database, seed=2)
+    cmd = Commands(throttle=0.3)
+    a.step(cmd)
+    tracemalloc.start()
+    before = tracemalloc.get_traced_memory()[0]
+    for _ in range(n - 1):
+        a.step(cmd)
+    grown = tracemalloc.get_traced_memory()[0] - before
+    tracemalloc.stop()
+    raw = n * a._log.row_bytes
+    assert a._log.rows == n and len(a._log.blocks) <= 12
+    assert grown < 1.6 * raw and a._log.nbytes < 1.6 * raw
+    b = Simulator.from_vehicle("twing", database=database, seed=2)
+    b.run(n, cmd)
+    la, lb = a.log(), b.log()
+    assert all(np.array_equal(la[k], lb[k]) for k in la) and la["t_s"].shape == (n,)
+    tail = a.log(start=n - 300)
+    assert all(np.array_equal(tail[k], la[k][n - 300:]) for k in la)
+    assert a.log(start=n)["state"].shape == (0, 13)
