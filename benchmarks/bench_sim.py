@@ -11,7 +11,9 @@ throttle 0.57, elevons and rudders deflected (every control table is read): full
 lookup, engines, actuators, wind, ground check, every step recorded in the log. Ways
 of stepping: one ``sim.step(commands)`` per step from Python (what a closed loop in Python
 pays); ``sim.run(n)`` (steps inside one compiled call); a batch of 1,024 vehicles through
-``run(n)`` (numba threads: ``NUMBA_NUM_THREADS``). Each block restarts from the same state.
+``run(n)`` (numba threads: ``NUMBA_NUM_THREADS``). The runs restart from the same state every
+``RESTART_STEPS`` steps (4 s: the untrimmed vehicle is still in the air; it would reach the
+ground after about 6 s, where the ground sub-steps make a step cost more).
 Targets (issue 5): single ``step()`` >= 1.0 x JSBSim's steps per second; batch of 1,024
 >= 300,000 vehicle-steps per second. Prints a table, then one JSON line (``"peer"`` is
 null when jsbsim is not installed).
@@ -38,6 +40,7 @@ DT = 0.004
 BATCH = 1024
 HOVER_THROTTLE = 0.57
 SURFACES_RAD = (0.05, -0.05, 0.03, -0.03)
+RESTART_STEPS = 1000
 
 
 def _jsbsim(seconds: float) -> dict | None:
@@ -91,14 +94,16 @@ def main() -> int:
     cmd = Commands(throttle=[HOVER_THROTTLE] * n_prop, surfaces_rad=SURFACES_RAD)
 
     def stepping(k: int) -> None:
-        sim.reset(start)
         step = sim.step
-        for _ in range(k):
-            step(cmd)
+        for done in range(0, k, RESTART_STEPS):
+            sim.reset(start)
+            for _ in range(min(RESTART_STEPS, k - done)):
+                step(cmd)
 
     def running(k: int) -> None:
-        sim.reset(start)
-        sim.run(k, cmd)
+        for done in range(0, k, RESTART_STEPS):
+            sim.reset(start)
+            sim.run(min(RESTART_STEPS, k - done), cmd)
 
     stepping(2)
     running(2)  # compiled already (numba cache), warm
@@ -107,8 +112,9 @@ def main() -> int:
     bsim, bstart = _sim(db, BATCH)
 
     def batch_running(k: int) -> None:
-        bsim.reset(bstart)
-        bsim.run(k, cmd)
+        for done in range(0, k, RESTART_STEPS):
+            bsim.reset(bstart)
+            bsim.run(min(RESTART_STEPS, k - done), cmd)
 
     batch_running(2)
     batch_rate = BATCH / seconds_per_call(batch_running, args.seconds)

@@ -268,13 +268,19 @@ class Simulator:
     def state(self) -> State:
         """The current state (fresh copies)."""
         t = self.t0 + self.steps * self.dt
+        s = State.__new__(State)  # the fields' types are known: skip the frozen __init__
         if self.single:
             x = self._x[0].copy()
-            return State(t, x[0:3], x[3:6], x[6:10], x[10:13], self._rpm[0].copy(),
-                         self._defl[0].copy())
+            s.__dict__.update(t_s=t, position_ned_m=x[0:3], velocity_ned_mps=x[3:6],
+                              quat_body_to_ned_wxyz=x[6:10], omega_body_radps=x[10:13],
+                              rpm=self._rpm[0].copy(), surface_deflection_rad=self._defl[0].copy())
+            return s
         x = self._x.copy()
-        return State(np.full(self.n, t), x[:, 0:3], x[:, 3:6], x[:, 6:10], x[:, 10:13],
-                     self._rpm.copy(), self._defl.copy())
+        s.__dict__.update(t_s=np.full(self.n, t), position_ned_m=x[:, 0:3],
+                          velocity_ned_mps=x[:, 3:6], quat_body_to_ned_wxyz=x[:, 6:10],
+                          omega_body_radps=x[:, 10:13], rpm=self._rpm.copy(),
+                          surface_deflection_rad=self._defl.copy())
+        return s
 
     # ----------------------------------------------------------------- stepping
     def _set_commands(self, commands: Commands | None) -> None:
@@ -351,7 +357,10 @@ class Simulator:
         """``n_steps`` steps with the commands in the command arrays."""
         if self._broken:
             raise RuntimeError("a parallel run diverged: reset() the simulator first")
-        _, _, kernel, tail, result = self._kernel_call()
+        c = self._call
+        if c is None or c[0] is not self._x or c[1] is not self.wind.params:
+            c = self._kernel_call()
+        kernel, tail, result = c[2], c[3], c[4]
         sensing, log = self._sensors is not None, self._log
         recording = self.record or sensing
         done = 0

@@ -2,13 +2,14 @@
 
 ``_run_kernel`` runs ``n_steps`` steps of every vehicle (the physics is in
 :mod:`twing_sim.simulator`'s docstring). Per step, the wind, servos and engine lags advance
-for the whole batch; then each vehicle in turn takes its RK4 step (``_vehicle_step``): four
-stage evaluations (``_stage_loads``: air-relative velocity, ISA density, one database lookup,
-ground contact, rotor momentum, variation, rigid-body derivative), each on the vehicle's own
-row of the scratch arrays, so its loads stay in cache and nothing is copied between stages.
-A vehicle whose feet touch, or could reach, the ground within the step takes ``n_sub``
-RK4 sub-steps of dt / n_sub instead (commands, servos, throttle and wind held over all of
-them): the regularised-friction ground model is stable only for short steps.
+for the whole batch, then one RK4 step of all vehicles: four stage evaluations
+(``_stage_loads``: air data per vehicle, one batched database lookup, then per vehicle
+ground contact, rotor momentum, variation and the rigid-body derivative, ``_loads_row``).
+A vehicle whose feet touch, or could reach, the ground within the step (``_may_touch``) is
+then redone alone (``_vehicle_step``) in ``n_sub`` RK4 sub-steps of dt / n_sub, with the
+commands, servos, throttle and wind held over all of them: the regularised-friction ground
+model is stable only for short steps. The lookups take no allocation for N = 1 (the
+kernel's scratch); the scratch is allocated once per call.
 
 Vehicles do not interact, so a vehicle's arithmetic does not depend on the others: a batch
 equals single runs bit for bit, and ``_run_parallel`` (contiguous groups of vehicles on the
@@ -141,8 +142,13 @@ def _stage_loads(xs, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables,
     for i in range(xs.shape[0]):
         V[i], al[i], be[i], ratio[i] = _air_data(xs, i, wind, origin_alt, rho0_inv)
         p[i], q[i], r[i] = xs[i, 10], xs[i, 11], xs[i, 12]
-    lookup_kernel_into(tables, V, al, be, th, p, q, r, defl, td, ratio, oot, scr[0], scr[1],
-                       rpm, scr[2])
+    if xs.shape[0] == 1:  # as lookup_kernel_into, on the kernel's scratch (no allocation)
+        if _lookup_one(tables, 0, V[0], al[0], be[0], th[0], p[0], q[0], r[0], defl, td[0],
+                       ratio[0], scr[0], scr[1], rpm, scr[2], scr[9], scr[10], scr[11]):
+            oot[0] += 1
+    else:
+        lookup_kernel_into(tables, V, al, be, th, p, q, r, defl, td, ratio, oot, scr[0], scr[1],
+                           rpm, scr[2])
     for i in range(xs.shape[0]):
         _loads_row(xs, i, rpm, ground, mom_per, var, rb, scr, k)
 
@@ -171,30 +177,19 @@ def _vehicle_step(x, i, dt, n_sub, wind, th, td, defl, rpm, oot, origin_alt, rho
     for j in range(STATE_SIZE):
         xn[i, j] = x[i, j]
     for sub in range(n_sub):
-        _stage_loads_one(xn, i, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables, ground,
-                     mom_per, var, rb, scr, k1)
+        _stage_loads_one(xn, i, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables,
+                         ground, mom_per, var, rb, scr, k1)
         if sub == 0 and row >= 0:
             for j in range(3):
                 log_f[row, i, j] = fa[i, j]
                 log_m[row, i, j] = ma[i, j]
-        _stage_row(xn, k1, half, i, xs)
-        bad = _bad_column(xs, i)
-        if bad >= 0:
-            return bad
-        _stage_loads_one(xs, i, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables, ground,
-                     mom_per, var, rb, scr, k2)
-        _stage_row(xn, k2, half, i, xs)
-        bad = _bad_column(xs, i)
-        if bad >= 0:
-            return bad
-        _stage_loads_one(xs, i, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables, ground,
-                     mom_per, var, rb, scr, k3)
-        _stage_row(xn, k3, h, i, xs)
-        bad = _bad_column(xs, i)
-        if bad >= 0:
-            return bad
-        _stage_loads_one(xs, i, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables, ground,
-                     mom_per, var, rb, scr, k4)
+        for stage in range(3):
+            _stage_row(xn, ks[stage], h if stage == 2 else half, i, xs)
+            bad = _bad_column(xs, i)
+            if bad >= 0:
+                return bad
+            _stage_loads_one(xs, i, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables,
+                             ground, mom_per, var, rb, scr, ks[stage + 1])
         _combine_row(xn, k1, k2, k3, k4, h, i, xn)
         bad = _bad_column(xn, i)
         if bad >= 0:
