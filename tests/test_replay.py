@@ -143,9 +143,12 @@ def test_live_recorder_equals_conversion(flight, db, tmp_path):
 # --------------------------------------------------------------------------- aborted runs
 def test_log_of_a_diverged_run_converts(db, tmp_path):
     """A tumble at 500 rad/s about every axis is beyond RK4's stability at dt = 4 ms
-    (|lambda| dt > 2.8): the run stops with SimulationDiverged after a few finite steps."""
+    (|lambda| dt > 2.8): the run stops with SimulationDiverged after a few finite steps.
+    50 m up: on its feet the vehicle would take 1 ms ground sub-steps."""
     sim = Simulator.from_vehicle("twing", database=db, seed=0)
-    sim.reset(dataclasses.replace(sim.state(), omega_body_radps=np.full(3, 500.0)))
+    up = sim.state().position_ned_m - [0.0, 0.0, 50.0]
+    sim.reset(dataclasses.replace(sim.state(), position_ned_m=up,
+                                  omega_body_radps=np.full(3, 500.0)))
     with pytest.raises(SimulationDiverged):
         sim.run(100)
     n = len(sim.log()["t_s"])
