@@ -17,7 +17,8 @@ With R the body-to-NED rotation of ``quat_body_to_ned_wxyz`` and the state of th
   inertia) - for the demonstrator (m = 29.48 kg, r = 0.614 m, I = 1.84 kg m^2, mu = 0.6)
   that is v_s >= 15 dt m/s^2: the default v_s = 0.02 m/s suits steps up to about 1.3 ms
   (checked: RK4 at 1.3 ms settles; at 2 and 4 ms the feet chatter at mm/s to cm/s, bounded
-  by |F_t| <= mu N); raise ``slip_speed_mps`` (or sub-step the contact) for longer steps;
+  by |F_t| <= mu N); raise ``slip_speed_mps`` or sub-step the contact for longer steps
+  (:meth:`GroundParams.rk4_stable_step_s`; the Simulator sub-steps a vehicle near the ground);
 * force on the vehicle F = (F_t, -N) NED per foot; the kernel returns the total force and the
   moment about the CG, sum r x (R^T F), in body axes, and each foot's NED force.
 
@@ -34,8 +35,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-__all__ = ["ContactForces", "GroundParams", "ground_contact", "ground_contact_kernel",
-           "rotation_body_to_ned"]
+__all__ = ["ContactForces", "GroundParams", "contact_row", "ground_contact",
+           "ground_contact_kernel", "rotation_body_to_ned"]
 
 
 class ContactForces(NamedTuple):
@@ -77,6 +78,19 @@ class GroundParams:
     def n_feet(self) -> int:
         return self.foot_position_body_m.shape[0]
 
+    def rk4_stable_step_s(self, mass_kg: float, inertia_kgm2: np.ndarray,
+                          gravity_mps2: float) -> float:
+        """Longest RK4 step (s) with stable friction standing on the tail (module docstring):
+        2.8 v_s / (mu g (1 + m r^2 / I)), r the largest foot offset along body x from the CG
+        (the lever arm of the friction forces), I the smallest of the inertias about body y
+        and z (the tipping axes). 1.35 ms for the demonstrator at the default v_s."""
+        r = float(np.max(np.abs(self.foot_position_body_m[:, 0])))
+        inertia = float(min(inertia_kgm2[1, 1], inertia_kgm2[2, 2]))
+        mu = float(np.max(self.friction_coefficient))
+        if mu == 0.0:
+            return math.inf
+        return 2.8 * self.slip_speed_mps / (mu * gravity_mps2 * (1.0 + mass_kg * r * r / inertia))
+
     @classmethod
     def from_vehicle(cls, vehicle, ground_z_ned_m: float = 0.0,
                      slip_speed_mps: float = 0.02) -> GroundParams:
@@ -93,8 +107,13 @@ class GroundParams:
 @numba.njit(cache=True)
 def rotation_body_to_ned(q: np.ndarray, r: np.ndarray) -> None:
     """Rotation matrix R (3, 3) of a scalar-first quaternion (normalised here): v_ned = R v_b."""
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    w, x, y, z = q[0] / n, q[1] / n, q[2] / n, q[3] / n
+    _rotation(q[0], q[1], q[2], q[3], r)
+
+
+@numba.njit(cache=True)
+def _rotation(qw: float, qx: float, qy: float, qz: float, r: np.ndarray) -> None:
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    w, x, y, z = qw / n, qx / n, qy / n, qz / n
     r[0, 0] = 1.0 - 2.0 * (y * y + z * z)
     r[0, 1] = 2.0 * (x * y - w * z)
     r[0, 2] = 2.0 * (x * z + w * y)
@@ -116,45 +135,58 @@ def ground_contact_kernel(pos: np.ndarray, vel: np.ndarray, quat: np.ndarray,
     (N, 3)) on F feet; writes force_body, moment_body (N, 3) and foot_force_ned (N, F, 3)."""
     r = np.empty((3, 3))
     for i in range(pos.shape[0]):
-        rotation_body_to_ned(quat[i], r)
-        fx = fy = fz = mx = my = mz = 0.0
-        for j in range(feet.shape[0]):
-            bx, by, bz = feet[j, 0], feet[j, 1], feet[j, 2]
-            pz = pos[i, 2] + r[2, 0] * bx + r[2, 1] * by + r[2, 2] * bz
-            d = pz - ground_z
-            if d <= 0.0:
-                foot_force_ned[i, j, 0] = 0.0
-                foot_force_ned[i, j, 1] = 0.0
-                foot_force_ned[i, j, 2] = 0.0
-                continue
-            wx = omega[i, 1] * bz - omega[i, 2] * by  # omega x r (body)
-            wy = omega[i, 2] * bx - omega[i, 0] * bz
-            wz = omega[i, 0] * by - omega[i, 1] * bx
-            vx = vel[i, 0] + r[0, 0] * wx + r[0, 1] * wy + r[0, 2] * wz
-            vy = vel[i, 1] + r[1, 0] * wx + r[1, 1] * wy + r[1, 2] * wz
-            vz = vel[i, 2] + r[2, 0] * wx + r[2, 1] * wy + r[2, 2] * wz
-            normal = max(k[j] * d + c[j] * vz, 0.0)
-            vt = math.hypot(vx, vy)
-            scale = mu[j] * normal * math.tanh(vt / v_slip) / vt if vt > 0.0 else 0.0
-            f0, f1, f2 = -scale * vx, -scale * vy, -normal
-            foot_force_ned[i, j, 0] = f0
-            foot_force_ned[i, j, 1] = f1
-            foot_force_ned[i, j, 2] = f2
-            gx = r[0, 0] * f0 + r[1, 0] * f1 + r[2, 0] * f2  # R^T F (body)
-            gy = r[0, 1] * f0 + r[1, 1] * f1 + r[2, 1] * f2
-            gz = r[0, 2] * f0 + r[1, 2] * f1 + r[2, 2] * f2
-            fx += gx
-            fy += gy
-            fz += gz
-            mx += by * gz - bz * gy
-            my += bz * gx - bx * gz
-            mz += bx * gy - by * gx
-        force_body[i, 0] = fx
-        force_body[i, 1] = fy
-        force_body[i, 2] = fz
-        moment_body[i, 0] = mx
-        moment_body[i, 1] = my
-        moment_body[i, 2] = mz
+        contact_row(pos[i, 2], vel[i, 0], vel[i, 1], vel[i, 2], quat[i, 0], quat[i, 1],
+                    quat[i, 2], quat[i, 3], omega[i, 0], omega[i, 1], omega[i, 2], feet, k, c,
+                    mu, ground_z, v_slip, r, i, force_body, moment_body, foot_force_ned)
+
+
+@numba.njit(cache=True)
+def contact_row(pz_cg: float, vn: float, ve: float, vd: float, qw: float, qx: float,
+                qy: float, qz: float, wp: float, wq: float, wr: float, feet: np.ndarray,
+                k: np.ndarray, c: np.ndarray, mu: np.ndarray, ground_z: float, v_slip: float,
+                r: np.ndarray, i: int, force_body: np.ndarray, moment_body: np.ndarray,
+                foot_force_ned: np.ndarray) -> None:
+    """``ground_contact_kernel`` for one vehicle given as scalars (CG NED z, NED velocity,
+    quaternion, body rates), writing row i of the outputs; ``r`` (3, 3) is scratch."""
+    _rotation(qw, qx, qy, qz, r)
+    fx = fy = fz = mx = my = mz = 0.0
+    for j in range(feet.shape[0]):
+        bx, by, bz = feet[j, 0], feet[j, 1], feet[j, 2]
+        pz = pz_cg + r[2, 0] * bx + r[2, 1] * by + r[2, 2] * bz
+        d = pz - ground_z
+        if d <= 0.0:
+            foot_force_ned[i, j, 0] = 0.0
+            foot_force_ned[i, j, 1] = 0.0
+            foot_force_ned[i, j, 2] = 0.0
+            continue
+        wx = wq * bz - wr * by  # omega x r (body)
+        wy = wr * bx - wp * bz
+        wz = wp * by - wq * bx
+        vx = vn + r[0, 0] * wx + r[0, 1] * wy + r[0, 2] * wz
+        vy = ve + r[1, 0] * wx + r[1, 1] * wy + r[1, 2] * wz
+        vz = vd + r[2, 0] * wx + r[2, 1] * wy + r[2, 2] * wz
+        normal = max(k[j] * d + c[j] * vz, 0.0)
+        vt = math.hypot(vx, vy)
+        scale = mu[j] * normal * math.tanh(vt / v_slip) / vt if vt > 0.0 else 0.0
+        f0, f1, f2 = -scale * vx, -scale * vy, -normal
+        foot_force_ned[i, j, 0] = f0
+        foot_force_ned[i, j, 1] = f1
+        foot_force_ned[i, j, 2] = f2
+        gx = r[0, 0] * f0 + r[1, 0] * f1 + r[2, 0] * f2  # R^T F (body)
+        gy = r[0, 1] * f0 + r[1, 1] * f1 + r[2, 1] * f2
+        gz = r[0, 2] * f0 + r[1, 2] * f1 + r[2, 2] * f2
+        fx += gx
+        fy += gy
+        fz += gz
+        mx += by * gz - bz * gy
+        my += bz * gx - bx * gz
+        mz += bx * gy - by * gx
+    force_body[i, 0] = fx
+    force_body[i, 1] = fy
+    force_body[i, 2] = fz
+    moment_body[i, 0] = mx
+    moment_body[i, 1] = my
+    moment_body[i, 2] = mz
 
 
 def ground_contact(params: GroundParams, position_ned_m: np.ndarray,
