@@ -13,7 +13,7 @@ process CPU time (every thread, rerun's file writer included; wall-clock is show
 a shared machine it is mostly noise), the medians of ``--repeats`` interleaved runs of each;
 the issue's target is <= 20 %.
 Then what ``twing-sim run SCENARIO --rerun FILE`` pays: the ``hover-crosswind`` scenario (its
-designed controller in the loop, a record every 4 s of sim time, thrust arrows from the
+designed controller in the loop, a record every 10 s of sim time, thrust arrows from the
 database, as the command does) with and without the live recorder: the flight loop's
 wall-clock time, medians of interleaved runs (``--repeats``), on the cached medium database.
 Then the conversion of a 60 s log (``log_to_rrd``), with and without the
@@ -136,7 +136,7 @@ def main() -> int:
           "measure on a shared machine; target <= 20 %")
     sc_over = (sc_live - sc_plain) / sc_plain
     print(f"  twing-sim run hover-crosswind: flight {sc_plain:.3f} s plain, {sc_live:.3f} s "
-          f"with --rerun (record every 4 s sim): overhead {100 * sc_over:.1f} % (target <= 20 %)")
+          f"with --rerun (record every 10 s sim): overhead {100 * sc_over:.1f} % (target <= 20 %)")
     figures.update(scenario_run_plain_s=round(sc_plain, 4), scenario_run_live_s=round(sc_live, 4),
                    scenario_live_overhead_fraction=round(sc_over, 4))
     print(f"  live .rrd of the run            {size / 1e6:8.1f} MB")

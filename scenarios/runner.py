@@ -125,7 +125,7 @@ def _reference_object(sc: Scenario, t: float, state: State):
 
 
 def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | None = None,
-                 progress=None, live=None, live_every_s: float = 4.0,
+                 progress=None, live=None, live_every_s: float = 10.0,
                  plant_options: dict | None = None) -> ScenarioResult:
     """Run ``scenario`` (a Scenario, a shipped name or a file); ``database`` overrides the
     cached database of the scenario's grid; ``seed`` the scenario's seed; ``progress(i, n)``

@@ -283,3 +283,24 @@ def test_simulator_log_start_is_the_tail(db):
         part = sim.log(start=start)
         for key, a in full.items():
             np.testing.assert_array_equal(part[key], a[start:], err_msg=f"{key} from {start}")
+
+
+def test_multilinear4_equals_scipy():
+    """The replay's compiled thrust interpolation against scipy's RegularGridInterpolator
+    (method "linear") on random non-uniform axes, a singleton axis included."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    from twing_sim.replay_model import multilinear4
+
+    rng = np.random.default_rng(0)
+    axes = [np.sort(rng.uniform(size=n)) for n in (5, 4, 3, 6)]
+    table = rng.normal(size=(5, 4, 3, 6, 3))
+    pts = np.stack([rng.uniform(a[0], a[-1], size=500) for a in axes], -1)
+    pts[:5] = [a[-1] for a in axes]  # the far corner
+    np.testing.assert_allclose(multilinear4(axes, table, pts),
+                               RegularGridInterpolator(axes, table)(pts), atol=1e-13)
+    one = [axes[0], axes[1], np.array([0.5]), axes[3]]
+    pts[:, 2] = 0.5
+    flat = RegularGridInterpolator([axes[0], axes[1], axes[3]], table[:, :, 0])
+    np.testing.assert_allclose(multilinear4(one, table[:, :, :1], pts),
+                               flat(pts[:, [0, 1, 3]]), atol=1e-13)

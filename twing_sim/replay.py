@@ -266,7 +266,8 @@ class _Logger:
         strips = []
         for k in keys:
             upto = first + k + 1
-            take = np.unique(np.linspace(0, upto - 1, min(upto, TRAIL_POINTS)).astype(int))
+            # strictly increasing (a step >= 1 once upto > TRAIL_POINTS): no duplicates
+            take = np.linspace(0, upto - 1, min(upto, TRAIL_POINTS)).astype(np.int64)
             strips.append(self.trail[take])
         self.rec.send_columns("world/trajectory", indexes=[
             rr.TimeColumn("sim_time", duration=t[keys])],

@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from aero.geometry import LiftingSurface
@@ -285,7 +286,6 @@ class PropellerThrust:
 
     def __init__(self, database_path) -> None:
         import xarray as xr  # noqa: PLC0415
-        from scipy.interpolate import RegularGridInterpolator  # noqa: PLC0415
 
         with xr.open_dataset(database_path, engine="h5netcdf") as ds:
             self.propellers = tuple(str(p) for p in ds["propeller"].values)
@@ -296,7 +296,7 @@ class PropellerThrust:
                 force = np.asarray(ds[f"prop_force_{reg}"].transpose(
                     "propeller", f"V_{reg}", f"alpha_{reg}", f"beta_{reg}", f"throttle_{reg}",
                     "axis").values, dtype=np.float64)
-                self._regimes.append((axes, [RegularGridInterpolator(axes, f) for f in force]))
+                self._regimes.append((axes, [np.ascontiguousarray(f) for f in force]))
         self.V_top_mps = float(self._regimes[0][0][0][-1])
 
     def force_body_N(self, velocity_ned_mps, wind_ned_mps, quat_body_to_ned_wxyz,
@@ -319,7 +319,57 @@ class PropellerThrust:
                 continue
             pts = [np.clip(x[rows], a[0], a[-1]) for x, a in zip((V, alpha, beta), axes[:3],
                                                                   strict=True)]
-            for i, interp in enumerate(interps):
+            for i, table in enumerate(interps):
                 t = np.clip(thr[rows, i], axes[3][0], axes[3][-1])
-                out[rows, i] = interp(np.stack([*pts, t], axis=-1))
+                out[rows, i] = multilinear4(axes, table, np.stack([*pts, t], axis=-1))
         return out
+
+
+def multilinear4(axes, table: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Multilinear interpolation of ``table`` (n0, n1, n2, n3, k) on the four increasing
+    ``axes`` at ``points`` (m, 4) inside them (scipy's RegularGridInterpolator "linear",
+    compiled): (m, k)."""
+    out = np.empty((len(points), table.shape[-1]))
+    _multilinear4_kernel(*(np.ascontiguousarray(a, dtype=np.float64) for a in axes),
+                         table, np.ascontiguousarray(points, dtype=np.float64), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _multilinear4_kernel(a0, a1, a2, a3, table, points, out):
+    axes = (a0, a1, a2, a3)
+    idx = np.empty(4, np.int64)
+    frac = np.empty(4)
+    for m in range(points.shape[0]):
+        for d in range(4):
+            ax = axes[d]
+            n = ax.shape[0]
+            if n == 1:
+                idx[d], frac[d] = 0, 0.0
+                continue
+            j = min(max(np.searchsorted(ax, points[m, d], side="right") - 1, 0), n - 2)
+            idx[d] = j
+            frac[d] = (points[m, d] - ax[j]) / (ax[j + 1] - ax[j])
+        for c in range(out.shape[1]):
+            out[m, c] = 0.0
+        for corner in range(16):
+            w = 1.0
+            i0, i1, i2, i3 = idx[0], idx[1], idx[2], idx[3]
+            for d in range(4):
+                bit = (corner >> d) & 1
+                if axes[d].shape[0] == 1:
+                    if bit:
+                        w = 0.0
+                    continue
+                w *= frac[d] if bit else 1.0 - frac[d]
+                if d == 0:
+                    i0 += bit
+                elif d == 1:
+                    i1 += bit
+                elif d == 2:
+                    i2 += bit
+                else:
+                    i3 += bit
+            if w != 0.0:
+                for c in range(out.shape[1]):
+                    out[m, c] += w * table[i0, i1, i2, i3, c]
