@@ -25,7 +25,8 @@ def test_sitl_ardupilot_writes_the_log_on_ctrl_c(tmp_path):
     db = aero_cache.test_database()
     log = tmp_path / "flight.parquet"
     cmd = [sys.executable, "-m", "twing_sim.cli", "sitl", "--autopilot", "ardupilot",
-           "--port", "0", "--database", str(db), "--seed", "3", "--log", str(log), "--json"]
+           "--port", "0", "--database", str(db), "--seed", "3", "--log", str(log), "--json",
+           "--rerun", str(tmp_path / "flight.rrd")]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "NUMBA_NUM_THREADS": "1"})
     try:
@@ -55,6 +56,10 @@ def test_sitl_ardupilot_writes_the_log_on_ctrl_c(tmp_path):
     assert doc["link"]["messages_in"] == 10
     data, meta = load_log(log)
     assert data["t_s"].shape == (10, 1) and meta["autopilot"] == "ardupilot"
+    from twing_sim.replay import read_rrd  # the live recording, read back with rerun
+
+    assert doc["rerun"] == str(tmp_path / "flight.rrd")
+    assert len(read_rrd(doc["rerun"])["plots/rpm"]["sim_time"]) == 10
 
 
 def test_sitl_rejects_px4_options_for_ardupilot(capsys):

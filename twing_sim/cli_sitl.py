@@ -8,8 +8,9 @@ steady wind from the north (m/s); ``--seed``: the sensor and turbulence streams.
 the connection events as they happen and, every 5 s, the simulated time, the sim rate
 (steps/s) and the real-time factor. The flight log (``--log FILE.parquet``, default
 ``sitl-<autopilot>.parquet``) is written on exit, Ctrl-C and SIGTERM included, with the
-link events and counters in its metadata; ``--rerun FILE.rrd`` also converts it into a
-rerun recording (``twing_sim.replay``). stdout: one line (the log path) or, with
+link events and counters in its metadata; ``--rerun FILE.rrd`` records the flight live into
+a rerun recording (``twing_sim.replay.LiveRecorder``, fed at every progress report and at
+exit). stdout: one line (the log path) or, with
 ``--json``, one document ``{"autopilot", "port", "steps", "sim_seconds", "seconds",
 "real_time_factor", "steps_per_second", "events": [...], "link": {...}, "log", "rerun"}``.
 """
@@ -65,13 +66,31 @@ def _build(args: argparse.Namespace):
     return core, bridge
 
 
-def _write_rerun(log_path: Path, rrd: Path, vehicle, database) -> str:
-    """The written Parquet flight log -> a rerun recording (``twing_sim.replay``)."""
-    from twing_sim.flight_log import load_log
-    from twing_sim.replay import log_to_rrd
+class _LiveRerun:
+    """``--rerun FILE``: the plant's log goes to a rerun recording while the bridge runs (at
+    every progress report, and at exit). A plant reset (an ArduPilot restart) closes the
+    flight so far as ``<stem>.flight<k>.rrd`` and starts a new recording."""
 
-    log, _ = load_log(log_path)
-    return str(log_to_rrd(log, vehicle, rrd, database=database))
+    def __init__(self, path: Path, sim, database) -> None:
+        from twing_sim.replay import LiveRecorder
+
+        self._cls, self.path, self.sim, self.database = LiveRecorder, Path(path), sim, database
+        self.finished: list[str] = []
+        self.rec = self._cls(self.path, sim.vehicle, database=database)
+
+    def poll(self) -> None:
+        if self.sim.steps < self.rec.rows:  # the plant was reset: a new flight
+            self.rec.close()
+            k = len(self.finished) + 1
+            archived = self.path.with_name(f"{self.path.stem}.flight{k}{self.path.suffix}")
+            self.path.replace(archived)
+            self.finished.append(str(archived))
+            self.rec = self._cls(self.path, self.sim.vehicle, database=self.database)
+        self.rec.record(self.sim)
+
+    def close(self) -> str:
+        self.poll()
+        return str(self.rec.close())
 
 
 def run_sitl(args: argparse.Namespace) -> int:
@@ -82,6 +101,7 @@ def run_sitl(args: argparse.Namespace) -> int:
         core, bridge = _build(args)
     except OSError as e:
         raise CliError(f"cannot open the {args.autopilot} port: {e}") from None
+    live = _LiveRerun(Path(args.rerun), core.sim, args.database) if args.rerun else None
     old = signal.signal(signal.SIGTERM, _on_sigterm)
     t0 = time.monotonic()
     next_report, last_steps, last_t = t0 + 5.0, 0, t0
@@ -96,6 +116,8 @@ def run_sitl(args: argparse.Namespace) -> int:
                 _log(f"{core.mode}: t_sim {core.steps * core.sim.dt:.2f} s, {rate:.0f} steps/s"
                      f", real-time factor {rate * core.sim.dt:.2f}")
                 next_report, last_steps, last_t = now + 5.0, steps, now
+                if live is not None:
+                    live.poll()
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -104,8 +126,9 @@ def run_sitl(args: argparse.Namespace) -> int:
         seconds = time.monotonic() - t0
         written = core.save_log(log_path, {"autopilot": args.autopilot})
         _log(f"flight log written: {written} ({core.total_steps} steps)")
-    rrd = (_write_rerun(written, Path(args.rerun), core.sim.vehicle, args.database)
-           if args.rerun else None)
+    rrd = None if live is None else live.close()
+    if rrd is not None:
+        _log(f"rerun recording written: {rrd}")
     sim_s = core.total_steps * core.sim.dt
     doc = {"autopilot": args.autopilot, "port": bridge.port, "steps": core.total_steps,
            "sim_seconds": sim_s, "seconds": seconds,
