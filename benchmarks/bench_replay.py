@@ -68,7 +68,8 @@ def _fly(sim: Simulator, steps: int, recorder: LiveRecorder | None, every: int,
 
 def _scenario_overhead(repeats: int, tmp: Path) -> tuple[float, float]:
     """``twing-sim run hover-crosswind`` with and without ``--rerun``: the median flight-loop
-    wall-clock seconds (plain, live)."""
+    process CPU seconds (all threads: rerun's writer included; the recorder's close too) of
+    (plain, live)."""
     db = aero_cache.load_or_build("twing", grid="medium")
     vehicle = Simulator.from_vehicle("twing", database=db).vehicle
     plain, live = [], []
@@ -76,11 +77,11 @@ def _scenario_overhead(repeats: int, tmp: Path) -> tuple[float, float]:
         a = run_scenario("hover-crosswind", database=db)
         rec = LiveRecorder(tmp / f"scenario{r}.rrd", vehicle, database=db)
         b = run_scenario("hover-crosswind", database=db, live=rec.record)
-        t0 = time.perf_counter()
+        c0 = time.process_time()
         rec.close()
         if r:  # the first pair warms the caches
-            plain.append(a.seconds)
-            live.append(b.seconds + time.perf_counter() - t0)
+            plain.append(a.cpu_seconds)
+            live.append(b.cpu_seconds + time.process_time() - c0)
     return statistics.median(plain), statistics.median(live)
 
 
@@ -135,9 +136,11 @@ def main() -> int:
     print("  overhead: process CPU time (all threads, rerun's writer included), the less noisy "
           "measure on a shared machine; target <= 20 %")
     sc_over = (sc_live - sc_plain) / sc_plain
-    print(f"  twing-sim run hover-crosswind: flight {sc_plain:.3f} s plain, {sc_live:.3f} s "
-          f"with --rerun (record every 10 s sim): overhead {100 * sc_over:.1f} % (target <= 20 %)")
-    figures.update(scenario_run_plain_s=round(sc_plain, 4), scenario_run_live_s=round(sc_live, 4),
+    print(f"  twing-sim run hover-crosswind: flight {sc_plain:.3f} CPU s plain, {sc_live:.3f} "
+          f"CPU s with --rerun (record every 10 s sim): overhead {100 * sc_over:.1f} % "
+          "(target <= 20 %)")
+    figures.update(scenario_run_plain_cpu_s=round(sc_plain, 4),
+                   scenario_run_live_cpu_s=round(sc_live, 4),
                    scenario_live_overhead_fraction=round(sc_over, 4))
     print(f"  live .rrd of the run            {size / 1e6:8.1f} MB")
     print(f"  convert a 60 s log              {conv['no_thrust']:8.3f} s  "

@@ -45,6 +45,7 @@ class ScenarioResult:
     setup_seconds: float  # loading the database, trim and the controller design
     record: RunRecord
     simulator: Simulator
+    cpu_seconds: float = math.nan  # process CPU time of the flight loop (all threads)
 
     @property
     def realtime_factor(self) -> float:
@@ -151,7 +152,7 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
         controller.match(state, _reference_object(sc, 0.0, state), trim_inputs)
     n_updates = int(math.ceil(sc.duration_s / dt_c - 1e-9))
     setup_seconds = time.perf_counter() - t_start
-    t_loop = time.perf_counter()
+    t_loop, cpu_loop = time.perf_counter(), time.process_time()
     rows, refs, inputs, ref_speed, ref_heading = [], [], [], [], []
     diverged, touchdown = None, None
     feet = sim.ground.foot_position_body_m
@@ -200,11 +201,12 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
     if live is not None:
         live(sim)
     seconds = time.perf_counter() - t_loop
+    cpu_seconds = time.process_time() - cpu_loop
     record = _record(sim, sc, rows, refs, (ref_speed, ref_heading), inputs, lo, hi, trim_tilt,
                      diverged, touchdown, k, model)
     metrics = evaluate(record, sc.metrics)
     return ScenarioResult(sc, all(m.passed for m in metrics.values()), metrics, seconds,
-                          len(rows) * dt_c, setup_seconds, record, sim)
+                          len(rows) * dt_c, setup_seconds, record, sim, cpu_seconds)
 
 
 def _live_state(sim: Simulator, t_s: float) -> State:
