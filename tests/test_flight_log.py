@@ -56,3 +56,13 @@ def test_single_vehicle_log_and_foreign_file(tmp_path):
         load_log(tmp_path / "foreign.parquet")
     with pytest.raises(KeyError):
         save_log({"nothing": np.zeros((1, 1))}, tmp_path / "bad.parquet")
+
+
+def test_save_log_creates_the_folder(tmp_path):
+    """``make demo`` writes ``out/hover-crosswind.parquet`` on a fresh clone: no ``out/``."""
+    from twing_sim.flight_log import load_log, save_log
+
+    log = {"t_s": np.arange(3.0).reshape(3, 1), "state": np.zeros((3, 1, 13))}
+    path = save_log(log, tmp_path / "new" / "deeper" / "f.parquet")
+    data, _ = load_log(path)
+    np.testing.assert_array_equal(data["t_s"], log["t_s"])

@@ -38,7 +38,8 @@ def _columns(key: str, width: int) -> list[str]:
 
 
 def save_log(log: dict, path, metadata: dict | None = None) -> Path:
-    """Write a ``Simulator.log()`` dict to ``path`` (Parquet), atomically."""
+    """Write a ``Simulator.log()`` dict to ``path`` (Parquet), atomically (its folder is
+    created if missing)."""
     import pyarrow as pa  # noqa: PLC0415 (lazy: only the log writer needs it)
     import pyarrow.parquet as pq  # noqa: PLC0415
 
@@ -61,6 +62,7 @@ def save_log(log: dict, path, metadata: dict | None = None) -> Path:
                                          "vehicles": n_veh, **(metadata or {})})}
     table = pa.table(cols).replace_schema_metadata(meta)
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         pq.write_table(table, tmp)

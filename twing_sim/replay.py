@@ -282,6 +282,8 @@ def _recording(path: Path, blueprint):
 
 
 def _tmp_name(path: Path) -> Path:
+    """The temporary name an .rrd is written under (its folder created if missing)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     return path.with_name(f".{path.name}.{os.getpid()}.tmp")
 
 
