@@ -39,11 +39,12 @@ def _elevon_derivative(ds, regime: str):
         2 * d)
 
 
-def plot_database(path, out_dir) -> list[Path]:
-    """Write Figs. 26-28 of the database at ``path`` into ``out_dir``; return the paths."""
+def plot_database(path, out_dir, ds=None) -> list[Path]:
+    """Write Figs. 26-28 of the database at ``path`` (``ds``: the file already opened with
+    ``aero.database.open_database``) into ``out_dir``; return the paths."""
     from aero.database import open_database  # noqa: PLC0415
 
-    ds = open_database(path)
+    ds = open_database(path) if ds is None else ds
     out = Path(out_dir)
     quantities = (
         ("fig26_body_x_force.png", "body X force [N]",

@@ -22,9 +22,9 @@ import numpy as np
 from aero.mesh import Mesh, SlipstreamEdge
 from aero.plotting import _figure, _save_png
 
-__all__ = ["panel_corners", "plot_condition", "plot_input_alpha", "plot_input_velocity",
-           "plot_lift_distribution", "plot_mesh_3d", "plot_mesh_figures", "plot_mesh_front",
-           "plot_mesh_planform", "plot_polar"]
+__all__ = ["draw_lift", "panel_corners", "plot_condition", "plot_input_alpha",
+           "plot_input_velocity", "plot_lift_distribution", "plot_mesh_3d", "plot_mesh_figures",
+           "plot_mesh_front", "plot_mesh_planform", "plot_polar", "section_lift"]
 
 _SLIP_COLOUR = "#cfe3ff"
 _BODY_COLOUR = "#d9d9d9"
@@ -168,26 +168,40 @@ def plot_input_alpha(mesh: Mesh, onset_mid: np.ndarray, viscous, surface: int, p
     return _save_png(fig, path)
 
 
+def section_lift(mesh: Mesh, viscous, strips: np.ndarray, case: int = 0):
+    """Section lift per unit span c_l q c of ``strips`` (inviscid, viscous), N/m: integrated
+    over the strip widths, the strips' panel forces along their lift directions e_L."""
+    qc = viscous.q_local_Pa[case, strips] * mesh.strip_chord_m[strips]
+    return viscous.cl_inviscid[case, strips] * qc, viscous.cl_viscous[case, strips] * qc
+
+
+def draw_lift(ax, mesh: Mesh, strips: np.ndarray, span_m: np.ndarray, lift_inviscid,
+              lift_viscous, xlabel: str = "y (starboard), m", label: str = "") -> None:
+    """Draw section lift (inviscid dashed, viscous solid, totals in the legend) against the
+    span coordinate ``span_m`` of ``strips``, their slipstream zone shaded."""
+    w = mesh.strip_width_m[strips]
+    _shade_slipstream(ax, mesh, strips, span_m)
+    ax.plot(span_m, lift_inviscid, "o--", ms=3,
+            label=f"{label}inviscid (total {np.sum(lift_inviscid * w):.1f} N)")
+    ax.plot(span_m, lift_viscous, "s-", ms=3,
+            label=f"{label}viscous (total {np.sum(lift_viscous * w):.1f} N)")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("lift per unit span, N/m")
+    ax.grid(alpha=0.3)
+
+
 def plot_lift_distribution(mesh: Mesh, viscous, surface: int, path, title: str = "",
                            case: int = 0) -> Path:
     """Fig. 22: section lift per unit span c_l q c of ``surface`` (both sides), inviscid
     and with the viscous corrections, N/m."""
     strips = _wing_strips(mesh, surface, starboard_only=False)
-    y = _strip_centres(mesh)[strips, 1]
-    qc = viscous.q_local_Pa[case, strips] * mesh.strip_chord_m[strips]
-    li, lv = viscous.cl_inviscid[case, strips] * qc, viscous.cl_viscous[case, strips] * qc
-    w = mesh.strip_width_m[strips]
     fig = _figure(9.0, 4.8)
     ax = fig.subplots()
-    _shade_slipstream(ax, mesh, strips, y)
-    ax.plot(y, li, "o--", ms=3, label=f"inviscid (total {np.sum(li * w):.1f} N)")
-    ax.plot(y, lv, "s-", ms=3, label=f"viscous (total {np.sum(lv * w):.1f} N)")
-    ax.axhline(0.0, color="k", lw=0.5)
-    ax.set_xlabel("y (starboard), m")
-    ax.set_ylabel("lift per unit span, N/m")
+    draw_lift(ax, mesh, strips, _strip_centres(mesh)[strips, 1],
+              *section_lift(mesh, viscous, strips, case))
     ax.set_title("Section lift along the wing span" + (f"\n{title}" if title else ""),
                  fontsize=9)
-    ax.grid(alpha=0.3)
     ax.legend(title="shaded: slipstream zone", fontsize=8, title_fontsize=8)
     return _save_png(fig, path)
 

@@ -249,11 +249,20 @@ def _add_aero_info(aero_commands) -> None:
 
 def _add_aero_plot(aero_commands) -> None:
     p = aero_commands.add_parser(
-        "plot", help="draw an aero database (the paper's Figs. 26-28)",
+        "plot", help="draw an aero database (the paper's Figs. 26-28, spanwise loads)",
         description="Body X and Z force and the elevons' pitching-moment derivative against "
-                    "alpha and V at throttle 0.4, 0.6, 0.8, 1.0 (Figs. 26-28).")
+                    "alpha and V at throttle 0.4, 0.6, 0.8, 1.0 (Figs. 26-28); with "
+                    "--condition, a spanwise-load sheet of that condition solved afresh with "
+                    "the database's vehicle and grid.")
     p.add_argument("file", metavar="FILE", help="the database file (.nc)")
     p.add_argument("--plot", metavar="DIR", required=True, help="folder for the PNG files")
+    p.add_argument("--condition", metavar="V,ALPHA,BETA,THROTTLE", type=float_list,
+                   action="append", help="also draw the section lift along the wing, canard "
+                   "and fins at this condition (m/s, deg, deg, 1; repeatable; a negative V "
+                   "as --condition=-3,0,0,0.5)")
+    p.add_argument("--vehicle", metavar="NAME|FILE", help="the database's vehicle (default: "
+                   "its vehicle_name attribute; its aero hash must match the file's)")
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     p.set_defaults(handler=_lazy("twing_sim.cli_build", "run_plot"))
 
 

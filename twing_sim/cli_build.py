@@ -192,15 +192,88 @@ def run_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _condition(values) -> tuple[float, float, float, float]:
+    """A ``--condition V,ALPHA,BETA,THROTTLE`` value (m/s, deg, deg, 1), checked."""
+    text = ",".join(f"{v:g}" for v in values)
+    if len(values) != 4:
+        raise CliError(f"--condition {text}: expected 4 numbers V,ALPHA,BETA,THROTTLE "
+                       "(m/s, deg, deg, 1)")
+    speed, alpha, beta, throttle = values
+    if abs(alpha) > 90.0 or abs(beta) > 90.0:
+        raise CliError(f"--condition {text}: alpha and beta must lie in -90..90 deg (the "
+                       "airspeed is signed instead)")
+    if not 0.0 <= throttle <= 1.0:
+        raise CliError(f"--condition {text}: throttle {throttle:g} outside 0..1")
+    return speed, alpha, beta, throttle
+
+
+def spanwise_sheet(path: Path, attrs, vehicle, condition, folder: Path) -> dict:
+    """Solve ``condition`` (V m/s, alpha deg, beta deg, throttle) for the database's vehicle
+    on its grid and draw the spanwise-load sheet; returns the ``--json`` entry."""
+    import math
+
+    from aero.cases import CaseSettings, FlightCondition, solve_condition
+    from aero.plotting_span import plot_spanwise_sheet, spanwise_loads
+
+    speed, alpha, beta, throttle = condition
+    t0 = time.perf_counter()
+    result = solve_condition(vehicle.aero, FlightCondition(
+        speed, math.radians(alpha), math.radians(beta), throttle),
+        CaseSettings(grid=str(attrs["grid"])))
+    loads = spanwise_loads(result.mesh, result.strips["viscous"],
+                           [s.name for s in vehicle.aero.surfaces])
+    out = folder / f"spanwise_V{speed:g}_a{alpha:g}_b{beta:g}_t{throttle:g}.png"
+    label = (f"{vehicle.name} (grid {attrs['grid']}, {path.name}): V = {speed:g} m/s, "
+             f"alpha = {alpha:g} deg, beta = {beta:g} deg, throttle = {throttle:g}")
+    plot_spanwise_sheet(result.mesh, loads, out, label)
+    _log(f"wrote {out} (solved in {time.perf_counter() - t0:.2f} s)")
+    return {"condition": {"airspeed_mps": speed, "alpha_deg": alpha, "beta_deg": beta,
+                          "throttle": throttle},
+            "file": str(out), "grid": str(attrs["grid"]),
+            "surfaces": [{"surface": ld.surface, "side": ld.side, "coordinate": ld.coordinate,
+                          "lift_inviscid_N": ld.total_inviscid_N,
+                          "lift_viscous_N": ld.total_viscous_N} for ld in loads]}
+
+
+def _database_vehicle(path: Path, attrs, spec: str | None):
+    """The vehicle of a database: ``--vehicle`` or its ``vehicle_name``; aero hashes match."""
+    from twing_sim.vehicle import load_vehicle
+
+    name = spec or str(attrs.get("vehicle_name", ""))
+    if not name:
+        raise CliError(f"{path}: no vehicle_name attribute; pass --vehicle NAME|FILE")
+    vehicle = load_vehicle(name)
+    want = str(attrs.get("aero_hash", ""))
+    if vehicle.aero_hash != want:
+        raise CliError(f"{path}: attribute aero_hash = {want[:16]!r} is not the aero hash of "
+                       f"vehicle {name!r} ({vehicle.aero_hash[:16]}); pass --vehicle with the "
+                       "database's vehicle")
+    return vehicle
+
+
 def run_plot(args: argparse.Namespace) -> int:
-    """``twing-sim aero plot FILE --plot DIR``: the paper's Figs. 26-28 of a database."""
-    from aero.database import DatabaseError
+    """``twing-sim aero plot FILE --plot DIR [--condition V,ALPHA,BETA,THROTTLE ...]``: the
+    paper's Figs. 26-28 of a database and a spanwise-load sheet per condition (solved
+    afresh with the database's vehicle and grid, ``aero.plotting_span``). ``--json``:
+    ``{"figures": [PATH], "spanwise": [{"condition", "file", "grid", "surfaces": [{"surface",
+    "side", "coordinate", "lift_inviscid_N", "lift_viscous_N"}]}]}``."""
+    from aero.database import DatabaseError, open_database
     from aero.plotting_db import plot_database
 
+    conditions = [_condition(c) for c in args.condition or ()]
+    path, folder = Path(args.file), Path(args.plot)
     try:
-        paths = plot_database(Path(args.file), Path(args.plot))
+        ds = open_database(path)
+        vehicle = _database_vehicle(path, ds.attrs, args.vehicle) if conditions else None
+        paths = plot_database(path, folder, ds)
     except DatabaseError as exc:
         raise CliError(str(exc)) from None
     for p in paths:
         _log(f"wrote {p}")
+    sheets = [spanwise_sheet(path, ds.attrs, vehicle, c, folder) for c in conditions]
+    if args.json:
+        doc = {"figures": [str(p) for p in paths] + [s["file"] for s in sheets],
+               "spanwise": sheets}
+        sys.stdout.write(json.dumps(doc, allow_nan=False) + "\n")
+        sys.stdout.flush()
     return 0
