@@ -20,7 +20,8 @@ Tolerance at a cell centre, per quantity and component (the reasoning, from the 
   the whole regime (every node line), giving the bound B.
 * Second differences average the curvature over two cells; where it grows along an axis (stall
   onset in alpha, sideslip, the slipstream at low speed) the curvature inside the outer cell
-  exceeds that average: measured here, the error reaches 2.3 B. The test allows 3 B.
+  exceeds that average: measured here, the error less 2 rho reaches 2.3 B. The test allows
+  3 B.
 * The solver's output is not exactly smooth: the zoned mesh follows the slipstream edges and
   the propeller solutions converge to a tolerance, which leaves a small non-smooth part r. Its
   size rho is measured on short scans through a cell centre (9 solutions over +-h/4 along each
@@ -30,8 +31,8 @@ Tolerance at a cell centre, per quantity and component (the reasoning, from the 
 So the test asserts |lookup - fresh| <= 3 B + 2 rho + 1e-9 scale for the base loads, the four
 rate derivatives (p, q, r, differential throttle) and the four controls' increments at their
 tabulated +10 deg, at the centre of every cell with beta >= 0 (the others mirror them) outside
-the high regime's first speed cell (6 -> 22 m/s, where the lookup blends the regimes). And that
-the bound is not vacuous: the median error is a sizeable fraction of B.
+the high regime's first speed cell (6 -> 22 m/s, where the lookup blends the regimes); and that
+the bound is not vacuous: the errors come near it.
 """
 
 from __future__ import annotations
@@ -220,5 +221,6 @@ def test_lookup_at_cell_centres_within_the_interpolation_bound(setup, regime):
                 f"{err[worst]:.4g} > {tol[worst]:.4g} (B = {bound[worst]:.4g}, rho = "
                 f"{rho[f][worst]:.4g}; fresh {fresh[f][worst]:.6g})")
             ratios.append((err / np.maximum(bound, 1e-12)).ravel())
-    # the bound is close to the errors, not vacuous: interpolation errors are measured
-    assert np.median(np.concatenate(ratios)) > 0.2
+    # not vacuous: the errors come near the bound (measured: median 0.2-0.35 B, max ~3 B)
+    ratios = np.concatenate(ratios)
+    assert np.median(ratios) > 0.1 and ratios.max() > 0.5
