@@ -35,40 +35,6 @@ CORE_FRACTION = 0.05
 _FOUR_PI = 4.0 * math.pi
 
 
-@nb.njit(cache=True, inline="always", fastmath=True)
-def _segment(x0, x1, x2, a0, a1, a2, b0, b1, b2, core2):
-    """Velocity at x of a unit vortex segment a -> b (core-regularised), as 3 scalars."""
-    r10, r11, r12 = x0 - a0, x1 - a1, x2 - a2
-    r20, r21, r22 = x0 - b0, x1 - b1, x2 - b2
-    c0 = r11 * r22 - r12 * r21
-    c1 = r12 * r20 - r10 * r22
-    c2 = r10 * r21 - r11 * r20
-    cc = c0 * c0 + c1 * c1 + c2 * c2
-    l0, l1, l2 = b0 - a0, b1 - a1, b2 - a2
-    n1 = math.sqrt(r10 * r10 + r11 * r11 + r12 * r12)
-    n2 = math.sqrt(r20 * r20 + r21 * r21 + r22 * r22)
-    if n1 < 1e-12 or n2 < 1e-12:
-        return 0.0, 0.0, 0.0
-    k = (l0 * (r10 / n1 - r20 / n2) + l1 * (r11 / n1 - r21 / n2) + l2 * (r12 / n1 - r22 / n2)) / (
-        _FOUR_PI * (cc + core2 * (l0 * l0 + l1 * l1 + l2 * l2)))
-    return c0 * k, c1 * k, c2 * k
-
-
-@nb.njit(cache=True, inline="always", fastmath=True)
-def _semi_infinite(x0, x1, x2, p0, p1, p2, d0, d1, d2, core2):
-    """Velocity at x of a unit vortex from p to infinity along the unit vector d."""
-    r0, r1, r2 = x0 - p0, x1 - p1, x2 - p2
-    c0 = d1 * r2 - d2 * r1
-    c1 = d2 * r0 - d0 * r2
-    c2 = d0 * r1 - d1 * r0
-    cc = c0 * c0 + c1 * c1 + c2 * c2
-    nr = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-    if nr < 1e-12:
-        return 0.0, 0.0, 0.0
-    k = (1.0 + (r0 * d0 + r1 * d1 + r2 * d2) / nr) / (_FOUR_PI * (cc + core2))
-    return c0 * k, c1 * k, c2 * k
-
-
 @dataclass(frozen=True, eq=False)
 class SegmentTable:
     """The mesh's vortex segments, each stored once (neighbouring rings share their edges).
@@ -150,87 +116,119 @@ def _lexless(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def _packed(table: SegmentTable) -> tuple:
+    """The table as the compiled kernels take it: structure-of-arrays segments
+    (a_x, a_y, a_z, l_x, l_y, l_z, core^2 |l|^2) with l = b - a, legs (p_x, p_y, p_z, d_x, d_y,
+    d_z, core^2), and each ring's six terms: indices (P, 6) into [segments, legs, a zero slot]
+    and weights (P, 6) = orientation sign / 4 pi (0 for an unused slot)."""
+    a, b = table.seg_a, table.seg_b
+    ln = b - a
+    seg = tuple(np.ascontiguousarray(x) for x in (*a.T, *ln.T,
+                                                  table.seg_core2 * np.sum(ln * ln, axis=1)))
+    leg = tuple(np.ascontiguousarray(x) for x in (*table.leg_p.T, *table.leg_d.T,
+                                                  table.leg_core2))
+    n_seg, zero = a.shape[0], a.shape[0] + table.leg_p.shape[0]
+    idx = np.concatenate([table.ring_seg, np.where(table.ring_leg >= 0, table.ring_leg + n_seg,
+                                                   -1)], axis=1)
+    wgt = np.concatenate([table.ring_sign, table.ring_leg_sign], axis=1) / _FOUR_PI
+    wgt = np.where(idx >= 0, wgt, 0.0)
+    return seg, leg, np.where(idx >= 0, idx, zero), np.ascontiguousarray(wgt)
+
+
 @nb.njit(cache=True, inline="always", fastmath=True)
-def _point_segments(x0, x1, x2, st, vs, vl):
-    """Velocities at x of every unique segment and leg (unit strength) into vs, vl."""
-    seg_a, seg_b, seg_c2, leg_p, leg_d, leg_c2 = st
-    for s in range(seg_a.shape[0]):
-        v0, v1, v2 = _segment(x0, x1, x2, seg_a[s, 0], seg_a[s, 1], seg_a[s, 2], seg_b[s, 0],
-                              seg_b[s, 1], seg_b[s, 2], seg_c2[s])
-        vs[s, 0] = v0
-        vs[s, 1] = v1
-        vs[s, 2] = v2
-    for s in range(leg_p.shape[0]):
-        v0, v1, v2 = _semi_infinite(x0, x1, x2, leg_p[s, 0], leg_p[s, 1], leg_p[s, 2],
-                                    leg_d[s, 0], leg_d[s, 1], leg_d[s, 2], leg_c2[s])
-        vl[s, 0] = v0
-        vl[s, 1] = v1
-        vl[s, 2] = v2
+def _segment_term(x0, x1, x2, ax, ay, az, lx, ly, lz, lc2):
+    """4 pi x velocity at x of a unit segment from a to a + l with squared core radius
+    lc2 / |l|^2: the vector c = l x (x - a) and the factor k, velocity = c k / 4 pi (Katz &
+    Plotkin Eq. 10.115 with a core, written branch-free)."""
+    r0, r1, r2 = x0 - ax, x1 - ay, x2 - az
+    q0, q1, q2 = r0 - lx, r1 - ly, r2 - lz  # x - b
+    c0 = ly * r2 - lz * r1
+    c1 = lz * r0 - lx * r2
+    c2 = lx * r1 - ly * r0
+    n1 = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    n2 = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+    # l.(r/|r| - q/|q|) / (|c|^2 + lc2) with one division
+    k = ((lx * r0 + ly * r1 + lz * r2) * n2 - (lx * q0 + ly * q1 + lz * q2) * n1) / max(
+        n1 * n2 * (c0 * c0 + c1 * c1 + c2 * c2 + lc2), 1e-300)
+    return c0, c1, c2, k * ((n1 >= 1e-12) * (n2 >= 1e-12))  # on an end point: nothing
 
 
-@nb.njit(cache=True, inline="always")
-def _ring_sum(j, c, vs, vl, ring_seg, ring_sign, ring_leg, ring_leg_sign):
-    acc = 0.0
-    for k in range(4):
-        if ring_seg[j, k] >= 0:
-            acc += ring_sign[j, k] * vs[ring_seg[j, k], c]
-    for k in range(2):
-        if ring_leg[j, k] >= 0:
-            acc += ring_leg_sign[j, k] * vl[ring_leg[j, k], c]
-    return acc
+@nb.njit(cache=True, inline="always", fastmath=True)
+def _leg_term(x0, x1, x2, px, py, pz, dx, dy, dz, core2):
+    """4 pi x velocity at x of a unit semi-infinite leg from p along the unit d:
+    c = d x (x - p), k = (1 + (x - p).d / |x - p|) / (|c|^2 + core^2)."""
+    r0, r1, r2 = x0 - px, x1 - py, x2 - pz
+    c0 = dy * r2 - dz * r1
+    c1 = dz * r0 - dx * r2
+    c2 = dx * r1 - dy * r0
+    nr = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    k = (1.0 + (r0 * dx + r1 * dy + r2 * dz) / max(nr, 1e-12)) / (
+        c0 * c0 + c1 * c1 + c2 * c2 + core2)
+    return c0, c1, c2, k * (nr >= 1e-12)
 
 
-@nb.njit(cache=True, parallel=True)
-def induced_velocity_matrix(points, st, ring_seg, ring_sign, ring_leg, ring_leg_sign):
+_BLOCK = 32  # points per block of the influence kernel (its buffers stay in cache)
+
+
+@nb.njit(cache=True, inline="always", fastmath=True)
+def _project(buf, row, n, c0, c1, c2, k, dirs, i0):
+    """buf[d, row, :n] = k (c . dirs[d, :, i0 + ii]) for every direction d."""
+    for d in range(dirs.shape[0]):
+        for ii in range(n):
+            buf[d, row, ii] = k[ii] * (c0[ii] * dirs[d, 0, i0 + ii] + c1[ii] * dirs[d, 1, i0 + ii]
+                                       + c2[ii] * dirs[d, 2, i0 + ii])
+
+
+@nb.njit(cache=True, parallel=True, fastmath=True)
+def projected_influence(points, dirs, seg, leg, idx, wgt):
+    """(P, D, M): the velocity induced by each unit ring (+ its wake) at each of M points
+    ``points`` (3, M), projected on D unit directions per point, ``dirs`` (D, 3, M) --
+    ring-major, i.e. the transpose of the influence matrix per direction.
+
+    Blocks of points: every unique segment and leg is evaluated once per point, vectorised
+    over the block (structure-of-arrays points), projected; then each ring's row is the
+    weighted sum of its six segment/leg rows (contiguous).
+    """
+    n_dir, m = dirs.shape[0], points.shape[1]
+    n_seg, n_leg, n_ring = seg[0].shape[0], leg[0].shape[0], idx.shape[0]
+    out = np.empty((n_ring, n_dir, m))
+    for b in nb.prange((m + _BLOCK - 1) // _BLOCK):
+        i0 = b * _BLOCK
+        n = min(m, i0 + _BLOCK) - i0
+        x0, x1, x2 = points[0, i0:i0 + n], points[1, i0:i0 + n], points[2, i0:i0 + n]
+        buf = np.empty((n_dir, n_seg + n_leg + 1, _BLOCK))
+        buf[:, n_seg + n_leg] = 0.0  # the slot of unused ring terms
+        c0, c1, c2, k = np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK)
+        for s in range(n_seg):
+            for ii in range(n):
+                c0[ii], c1[ii], c2[ii], k[ii] = _segment_term(
+                    x0[ii], x1[ii], x2[ii], seg[0][s], seg[1][s], seg[2][s], seg[3][s],
+                    seg[4][s], seg[5][s], seg[6][s])
+            _project(buf, s, n, c0, c1, c2, k, dirs, i0)
+        for s in range(n_leg):
+            for ii in range(n):
+                c0[ii], c1[ii], c2[ii], k[ii] = _leg_term(
+                    x0[ii], x1[ii], x2[ii], leg[0][s], leg[1][s], leg[2][s], leg[3][s],
+                    leg[4][s], leg[5][s], leg[6][s])
+            _project(buf, n_seg + s, n, c0, c1, c2, k, dirs, i0)
+        for d in range(n_dir):
+            for j in range(n_ring):  # four segments and two legs (or the zero slot) a ring
+                w0, w1, w2, w3, w4, w5 = wgt[j, 0], wgt[j, 1], wgt[j, 2], wgt[j, 3], wgt[j, 4], \
+                    wgt[j, 5]
+                b0, b1, b2 = buf[d, idx[j, 0]], buf[d, idx[j, 1]], buf[d, idx[j, 2]]
+                b3, b4, b5 = buf[d, idx[j, 3]], buf[d, idx[j, 4]], buf[d, idx[j, 5]]
+                row = out[j, d]
+                for ii in range(n):
+                    row[i0 + ii] = (w0 * b0[ii] + w1 * b1[ii] + w2 * b2[ii] + w3 * b3[ii]
+                                    + w4 * b4[ii] + w5 * b5[ii])
+    return out
+
+
+def induced_velocity(points, table: SegmentTable) -> np.ndarray:
     """(3, M, P): velocity components at each point induced by each unit ring (+ wake)."""
-    m = points.shape[0]
-    p = ring_seg.shape[0]
-    out = np.empty((3, m, p))
-    for i in nb.prange(m):
-        vs = np.empty((st[0].shape[0], 3))
-        vl = np.empty((st[3].shape[0], 3))
-        _point_segments(points[i, 0], points[i, 1], points[i, 2], st, vs, vl)
-        for j in range(p):
-            a0 = a1 = a2 = 0.0
-            for k in range(4):
-                sg = ring_seg[j, k]
-                if sg >= 0:
-                    w = ring_sign[j, k]
-                    a0 += w * vs[sg, 0]
-                    a1 += w * vs[sg, 1]
-                    a2 += w * vs[sg, 2]
-            for k in range(2):
-                lg = ring_leg[j, k]
-                if lg >= 0:
-                    w = ring_leg_sign[j, k]
-                    a0 += w * vl[lg, 0]
-                    a1 += w * vl[lg, 1]
-                    a2 += w * vl[lg, 2]
-            out[0, i, j] = a0
-            out[1, i, j] = a1
-            out[2, i, j] = a2
-    return out
-
-
-@nb.njit(cache=True, parallel=True)
-def normalwash_matrix(points, normals, st, ring_seg, ring_sign, ring_leg, ring_leg_sign):
-    """(M, P): normal component at each point of the velocity of each unit ring (+ wake)."""
-    m = points.shape[0]
-    p = ring_seg.shape[0]
-    out = np.empty((m, p))
-    for i in nb.prange(m):
-        vs = np.empty((st[0].shape[0], 3))
-        vl = np.empty((st[3].shape[0], 3))
-        _point_segments(points[i, 0], points[i, 1], points[i, 2], st, vs, vl)
-        # project each segment's velocity on the normal once, then sum per ring
-        n0, n1, n2 = normals[i, 0], normals[i, 1], normals[i, 2]
-        for s in range(vs.shape[0]):
-            vs[s, 0] = vs[s, 0] * n0 + vs[s, 1] * n1 + vs[s, 2] * n2
-        for s in range(vl.shape[0]):
-            vl[s, 0] = vl[s, 0] * n0 + vl[s, 1] * n1 + vl[s, 2] * n2
-        for j in range(p):
-            out[i, j] = _ring_sum(j, 0, vs, vl, ring_seg, ring_sign, ring_leg, ring_leg_sign)
-    return out
+    pts = np.ascontiguousarray(np.asarray(points, dtype=float).T)
+    dirs = np.ascontiguousarray(np.broadcast_to(np.eye(3)[:, :, None], (3, 3, pts.shape[1])))
+    return projected_influence(pts, dirs, *_packed(table)).transpose(1, 2, 0)
 
 
 def wake_directions(mesh: Mesh, freestream_dir) -> np.ndarray:
@@ -274,7 +272,12 @@ class PanelSystem:
         mesh: the panels.
         wake_dir: (P, 3) horseshoe-leg directions.
         lu: scipy LU factors of the (P, P) normal-wash matrix A_ij = V_ij . n_i.
-        v_bound: (3, P, P) velocity at each bound-segment midpoint per unit ring strength.
+        bound_u, bound_w: (P, 3) unit vectors across each bound segment (u: the panel normal
+            made normal to the segment; w = l x u / |l|): only the velocity components along
+            them enter the Kutta-Joukowski force, V x l = |l| ((V . w) u - (V . u) w).
+        v_bound_t: (P, 2 P) induced velocity at each bound-segment midpoint per unit ring
+            strength, ring-major: row j = ring j, columns the midpoints' components along
+            ``bound_u`` then along ``bound_w``.
         bound_mid_m, bound_vec_m: (P, 3) midpoint and vector A -> B of each bound segment.
         upstream: (P,) index of the panel ahead in the same strip (-1 for the first).
     """
@@ -282,7 +285,9 @@ class PanelSystem:
     mesh: Mesh
     wake_dir: np.ndarray
     lu: tuple
-    v_bound: np.ndarray
+    bound_u: np.ndarray
+    bound_w: np.ndarray
+    v_bound_t: np.ndarray
     bound_mid_m: np.ndarray
     bound_vec_m: np.ndarray
     upstream: np.ndarray
@@ -290,27 +295,33 @@ class PanelSystem:
     @classmethod
     def build(cls, mesh: Mesh, freestream_dir) -> PanelSystem:
         wake = wake_directions(mesh, freestream_dir)
-        table = segment_table(mesh, wake, panel_core_radius(mesh))
-        st = (table.seg_a, table.seg_b, table.seg_core2, table.leg_p, table.leg_d,
-              table.leg_core2)
-        inc = (table.ring_seg, table.ring_sign, table.ring_leg, table.ring_leg_sign)
-        a = normalwash_matrix(np.ascontiguousarray(mesh.control_point_m),
-                              np.ascontiguousarray(mesh.normal), st, *inc)
+        packed = _packed(segment_table(mesh, wake, panel_core_radius(mesh)))
+        # ring-major A^T in C order is A in Fortran order: LAPACK factors it without a copy
+        a = projected_influence(np.ascontiguousarray(mesh.control_point_m.T),
+                                np.ascontiguousarray(mesh.normal.T)[None], *packed)[:, 0].T
         mid = 0.5 * (mesh.ring_m[:, 0] + mesh.ring_m[:, 1])
-        v_bound = induced_velocity_matrix(mid, st, *inc)
+        vec = mesh.ring_m[:, 1] - mesh.ring_m[:, 0]
+        along = vec / np.linalg.norm(vec, axis=1, keepdims=True)
+        u = mesh.normal - np.sum(mesh.normal * along, axis=1, keepdims=True) * along
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        w = np.cross(along, u)
+        v_bound = projected_influence(np.ascontiguousarray(mid.T),
+                                      np.ascontiguousarray(np.stack([u.T, w.T])), *packed)
         first = np.r_[True, mesh.strip[1:] != mesh.strip[:-1]]
         upstream = np.where(first, -1, np.arange(mesh.n_panels) - 1)
-        return cls(mesh=mesh, wake_dir=wake, lu=scipy.linalg.lu_factor(a, check_finite=False),
-                   v_bound=v_bound, bound_mid_m=mid,
-                   bound_vec_m=mesh.ring_m[:, 1] - mesh.ring_m[:, 0], upstream=upstream)
+        return cls(mesh=mesh, wake_dir=wake,
+                   lu=scipy.linalg.lu_factor(a, overwrite_a=True, check_finite=False),
+                   bound_u=u, bound_w=w,
+                   v_bound_t=v_bound.reshape(mesh.n_panels, -1), bound_mid_m=mid, bound_vec_m=vec,
+                   upstream=upstream)
 
     def circulation(self, onset_cp, normals=None) -> np.ndarray:
         """Ring strengths (K, P) for K onset fields ``onset_cp`` (K, P, 3) at the control
-        points, with per-case normals (K, P, 3) or the mesh's."""
-        onset_cp = np.atleast_3d(onset_cp) if np.ndim(onset_cp) == 3 else onset_cp[None]
+        points, with per-case normals (K, P, 3) or the mesh's; one multi-RHS solve."""
+        onset_cp = np.asarray(onset_cp, dtype=float)
+        onset_cp = onset_cp if onset_cp.ndim == 3 else onset_cp[None]
         n = self.mesh.normal[None] if normals is None else np.asarray(normals)
-        n = np.broadcast_to(n, onset_cp.shape)
-        rhs = -np.sum(onset_cp * n, axis=2).T
+        rhs = -np.einsum("kpc,kpc->pk", onset_cp, np.broadcast_to(n, onset_cp.shape))
         return scipy.linalg.lu_solve(self.lu, rhs, check_finite=False).T
 
     def bound_loads(self, gamma, onset_mid, density_kgpm3) -> np.ndarray:
@@ -318,7 +329,10 @@ class PanelSystem:
         gamma = np.atleast_2d(gamma)
         g_up = np.where(self.upstream >= 0, gamma[:, np.maximum(self.upstream, 0)], 0.0)
         g_bound = gamma - g_up
-        n = self.v_bound.shape[1]
-        induced = (self.v_bound.reshape(3 * n, n) @ gamma.T).reshape(3, n, -1)
-        v_local = np.asarray(onset_mid) + induced.transpose(2, 1, 0)
-        return density_kgpm3 * g_bound[..., None] * np.cross(v_local, self.bound_vec_m[None])
+        n = self.v_bound_t.shape[0]
+        induced = gamma @ self.v_bound_t  # (K, 2P): along u, then along w
+        onset = np.broadcast_to(np.asarray(onset_mid, dtype=float), (gamma.shape[0], n, 3))
+        v_u = np.einsum("kpc,pc->kp", onset, self.bound_u) + induced[:, :n]
+        v_w = np.einsum("kpc,pc->kp", onset, self.bound_w) + induced[:, n:]
+        scale = density_kgpm3 * g_bound * np.linalg.norm(self.bound_vec_m, axis=1)
+        return (scale * v_w)[..., None] * self.bound_u + (-scale * v_u)[..., None] * self.bound_w
