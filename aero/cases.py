@@ -178,6 +178,13 @@ def reference_edges(geometry: AeroGeometry) -> tuple[SlipstreamEdge, ...]:
         development_factor(wing_distance(geometry, p), p.radius_m))) for p in geometry.propellers)
 
 
+def _moment_sum(arm: np.ndarray, force: np.ndarray) -> np.ndarray:
+    """sum_p arm_p x force_kp: (P, 3) arms and (K, P, 3) forces -> (K, 3)."""
+    fx, fy, fz = force[..., 0], force[..., 1], force[..., 2]
+    ax, ay, az = arm.T
+    return np.stack([fz @ ay - fy @ az, fx @ az - fz @ ax, fy @ ax - fx @ ay], axis=-1)
+
+
 def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                     settings: CaseSettings = CaseSettings(),
                     models: tuple | None = None) -> ConditionResult:
@@ -205,11 +212,12 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                       for n in mesh.surfaces])[mesh.strip_surface[mesh.strip]]
     pts = np.concatenate([mesh.control_point_m, system.bound_mid_m])  # (2P, 3)
     onset = -(vel[:, None, :] + np.cross(rates[:, None, :], pts[None] - cg))
+    wet = np.flatnonzero(np.tile(blown, 2))  # the slipstream reaches these points only
     for p, sl in zip(props, slips, strict=True):
-        induced = slipstream_velocity(  # Eq. 4, each flow case with its own profile
-            pts[None], np.asarray(p.position_m), np.asarray(p.axis), sl.r_prime_m[:, None, :],
-            sl.v_ia_prime[:, None, :], sl.v_it_prime[:, None, :], p.rotation.sign)
-        onset += induced * np.tile(blown, 2)[None, :, None]
+        onset[:, wet] += slipstream_velocity(  # Eq. 4, each flow case with its own profile
+            pts[wet][None], np.asarray(p.position_m), np.asarray(p.axis),
+            sl.r_prime_m[:, None, :], sl.v_ia_prime[:, None, :], sl.v_it_prime[:, None, :],
+            p.rotation.sign)
     n_p = mesh.n_panels
     onset_cp, onset_mid = onset[:, :n_p], onset[:, n_p:]
     # control cases: fundamental onset, deflected normals
@@ -233,10 +241,11 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     deflect = np.array(deflect)
     k_flow = 9
     n_cases = len(names)
-    cp_all = np.concatenate([onset_cp, np.repeat(onset_cp[:1], n_cases - k_flow, 0)])
-    mid_all = np.concatenate([onset_mid, np.repeat(onset_mid[:1], n_cases - k_flow, 0)])
-    normals = np.stack([deflected_normals(mesh, d) for d in deflect])
-    gamma = system.circulation(cp_all, normals)
+    cp_all = np.concatenate([onset_cp, np.broadcast_to(onset_cp[:1], (n_cases - k_flow,
+                                                                      *onset_cp.shape[1:]))])
+    mid_all = np.concatenate([onset_mid, np.broadcast_to(onset_mid[:1], (n_cases - k_flow,
+                                                                         *onset_mid.shape[1:]))])
+    gamma = system.circulation(cp_all, deflected_normals(mesh, deflect))
     f_inv = system.bound_loads(gamma, mid_all, cond.density_kgpm3)
     visc = viscous_correction(mesh, f_inv, mid_all, deflect, cond.density_kgpm3)
     arm = system.bound_mid_m - cg
@@ -245,9 +254,9 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     prop_f_all = np.concatenate([prop_f, np.repeat(prop_f[:1], n_cases - k_flow, 0)])
     prop_m_all = np.concatenate([prop_m, np.repeat(prop_m[:1], n_cases - k_flow, 0)])
     fi = f_inv.sum(1) + prop_f_all
-    mi = np.cross(arm[None], f_inv).sum(1) + prop_m_all
+    mi = _moment_sum(arm, f_inv) + prop_m_all
     fv = visc.panel_force_N.sum(1) + prop_f_all
-    mv = np.cross(arm[None], visc.panel_force_N).sum(1) + prop_m_all
+    mv = _moment_sum(arm, visc.panel_force_N) + prop_m_all
     if geometry.body is not None:
         air = np.concatenate([-vel, np.repeat(-vel[:1], n_cases - k_flow, 0)])
         # frontal (axial) drag only: the cruciform plates already carry the cross-flow drag

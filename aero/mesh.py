@@ -307,22 +307,17 @@ def _panel_copy(surf, si, side, stations, n_chord, controls, slipstream):
     q_rear = np.append(xi[1:-1] + 0.25 * dxi[1:], 1.0 + 0.25 * dxi[-1])
     cp_frac = xi[:-1] + 0.75 * dxi
 
-    def at(fr, j):  # point at chord fraction(s) fr on station j
-        return le[j][None, :] + (fr * chord[j])[:, None] * cdir
+    def at(fr):  # (station, fraction, 3): points at chord fractions fr on every station
+        return le[:, None, :] + (chord[:, None] * fr[None, :])[..., None] * cdir
 
-    rings, cps, strips_mid = [], [], []
     n_st = len(s) - 1
-    for j in range(n_st):  # loops over strips only (tens), vectorised over the chord
-        a, b = at(q_front, j), at(q_front, j + 1)
-        c, d = at(q_rear, j + 1), at(q_rear, j)
-        if surf.vertical and surf.span_sign == -1:
-            rings.append(np.stack([b, a, d, c], 1))  # keep the normal along +Y
-        else:
-            rings.append(np.stack([a, b, c, d], 1))
-        cps.append(0.5 * (at(cp_frac, j) + at(cp_frac, j + 1)))
-        strips_mid.append(0.5 * (s[j] + s[j + 1]))
-    ring = np.concatenate(rings)
-    s_mid = np.abs(np.array(strips_mid))
+    front, rear = at(q_front), at(q_rear)
+    a, b, c, d = front[:-1], front[1:], rear[1:], rear[:-1]  # (strip, chordwise, 3)
+    corners = [b, a, d, c] if surf.vertical and surf.span_sign == -1 else [a, b, c, d]
+    ring = np.stack(corners, 2).reshape(-1, 4, 3)  # [b, a, d, c]: keep the normal along +Y
+    mid = at(cp_frac)
+    cps = (0.5 * (mid[:-1] + mid[1:])).reshape(-1, 3)
+    s_mid = np.abs(0.5 * (s[:-1] + s[1:]))
     width = np.abs(np.diff(s))
     # control-surface weights: span overlap of each strip with each control surface
     w = np.zeros((n_st, len(controls)))
@@ -334,7 +329,7 @@ def _panel_copy(surf, si, side, stations, n_chord, controls, slipstream):
         lo, hi = cs.span_start * surf.semispan_m, cs.span_end * surf.semispan_m
         s_lo, s_hi = np.minimum(s[:-1], s[1:]), np.maximum(s[:-1], s[1:])
         w[:, k] = np.clip(np.minimum(hi, s_hi) - np.maximum(lo, s_lo), 0, None) / width
-    return dict(ring=ring, cp=np.concatenate(cps), n_st=n_st, nc=len(xi) - 1, w=w,
+    return dict(ring=ring, cp=cps, n_st=n_st, nc=len(xi) - 1, w=w,
                 cf=np.where(w.sum(axis=1) > 0, 1.0 - hinges[0], 0.0) if hinges else
                 np.zeros(n_st),
                 aft=cp_frac > (hinges[0] if hinges else 2.0), surface=si,

@@ -257,11 +257,12 @@ def panel_core_radius(mesh: Mesh) -> np.ndarray:
 
 
 def deflected_normals(mesh: Mesh, deflection_rad) -> np.ndarray:
-    """Panel normals with the control deflections applied (P, 3); ``deflection_rad`` has one
-    value per control surface (positive: trailing edge down / to port)."""
-    delta = mesh.control_weight @ np.asarray(deflection_rad, dtype=float)
+    """Panel normals with the control deflections applied, (P, 3) for ``deflection_rad`` with
+    one value per control surface (positive: trailing edge down / to port), or (K, P, 3) for
+    K such rows (K, n_controls)."""
+    delta = np.asarray(deflection_rad, dtype=float) @ mesh.control_weight.T
     h, n = mesh.hinge_axis, mesh.normal
-    return n * np.cos(delta)[:, None] + np.cross(h, n) * np.sin(delta)[:, None]
+    return n * np.cos(delta)[..., None] + np.cross(h, n) * np.sin(delta)[..., None]
 
 
 @dataclass(frozen=True, eq=False)

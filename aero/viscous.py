@@ -106,13 +106,21 @@ def _section_data(name: str):
 
 
 def _strip_matrix(mesh: Mesh):
-    """Sparse (S, P) 0/1 matrix summing panel values into their strips."""
+    """How to sum panel values into their strips: the first panel of each strip when the
+    strips' panels are contiguous and in strip order (as ``aero.mesh`` builds them), else a
+    sparse (S, P) 0/1 matrix."""
+    strip = mesh.strip
+    starts = np.flatnonzero(np.r_[True, strip[1:] != strip[:-1]])
+    if 0 < starts.size == mesh.n_strips and np.array_equal(strip[starts], np.arange(mesh.n_strips)):
+        return starts
     p, s = mesh.n_panels, mesh.n_strips
-    return scipy.sparse.csr_matrix((np.ones(p), (mesh.strip, np.arange(p))), shape=(s, p))
+    return scipy.sparse.csr_matrix((np.ones(p), (strip, np.arange(p))), shape=(s, p))
 
 
 def _strip_sum(mat, x: np.ndarray) -> np.ndarray:
     """(K, P, ...) -> (K, S, ...) sums over each strip's panels."""
+    if isinstance(mat, np.ndarray):
+        return np.add.reduceat(x, mat, axis=1)
     k, p = x.shape[:2]
     flat = np.moveaxis(x, 1, 0).reshape(p, -1)
     out = np.asarray(mat @ flat).reshape((mat.shape[0], k) + x.shape[2:])
