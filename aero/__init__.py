@@ -7,4 +7,4 @@ Modules, in the order of the paper: ``geometry`` (input types), ``airfoil`` (sec
 ``plotting`` / ``plotting_panel`` (the paper's figures).
 """
 
-SOLVER_VERSION = "0.2.0"
+SOLVER_VERSION = "0.3.0"

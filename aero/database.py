@@ -55,6 +55,7 @@ from aero.envelope import (
 )
 from aero.geometry import AeroGeometry
 from aero.mesh import Grid
+from aero.propeller_cache import PropellerCache
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "DatabaseError", "build_database", "deflection_axis",
            "open_database", "required_variables", "validate"]
@@ -93,24 +94,25 @@ class Job:
     deflection: np.ndarray
 
 
-_MODELS: dict[str, tuple] = {}  # per worker process: discretised propellers by job key
-_MODELS_LOCK = threading.Lock()
+_MODELS: dict[str, tuple] = {}  # per worker process: discretised propellers and the
+_MODELS_LOCK = threading.Lock()  # propeller-solution cache (aero.propeller_cache) by job key
 
 
 def _models(job: Job) -> tuple:
+    """(discretised propellers, PropellerCache) of this worker for the job."""
     from aero.propeller import discretise
 
     with _MODELS_LOCK:
         if job.key not in _MODELS:
             st = job.settings
-            _MODELS[job.key] = tuple(discretise(p, st.n_radial, st.n_azimuth)
-                                     for p in job.geometry.propellers)
+            _MODELS[job.key] = (tuple(discretise(p, st.n_radial, st.n_azimuth)
+                                      for p in job.geometry.propellers), PropellerCache())
         return _MODELS[job.key]
 
 
 def solve_conditions(job: Job, conditions: np.ndarray) -> dict[str, np.ndarray]:
     """The task: conditions (n, 4) -> the per-condition arrays of ``_FIELDS``."""
-    models = _models(job)
+    models, cache = _models(job)
     expect = control_deflections(job.geometry, job.settings)
     rows: dict[str, list] = {k: [] for k in _FIELDS}
     for v, a, b, t in np.asarray(conditions, dtype=float):
@@ -119,7 +121,7 @@ def solve_conditions(job: Job, conditions: np.ndarray) -> dict[str, np.ndarray]:
         try:
             r = solve_condition(job.geometry, FlightCondition(float(v), float(a), float(b),
                                                               float(t), DENSITY_KGPM3),
-                                job.settings, models)
+                                job.settings, models, propeller_cache=cache)
         except Exception as exc:
             raise RuntimeError(f"solving {where}: {type(exc).__name__}: {exc}") from exc
         if r.strips["controls"] != expect:

@@ -1,0 +1,114 @@
+"""Power-matched propeller solutions shared between flight conditions (DESIGN.md, "Propeller
+coefficients": a rotor's solution depends on the axial inflow, the in-plane inflow magnitude,
+the rates and the rpm; the loads rotate with the in-plane direction).
+
+The rotor sees the flow at its disc centre, v_c = V + omega x (P - CG), and the body rates
+omega; every blade element's flow is v_c + omega x r_element. Rotating v_c and omega together
+about the thrust axis e1 only relabels the azimuth, so each condition is solved in its
+*canonical azimuth frame*: turned about e1 by -phi, phi the angle of v_c's in-plane part from
+e2 toward e3, so that part lies along +e2 (phi = 0 in axial flow). The canonical problem is
+the tuple (v_c . e1, |v_c in-plane|, omega in the turned frame, throttle, density), rounded
+to ``KEY_DECIMALS`` decimals in SI units; the rounded values *are* the solver's inputs, so a
+solution is a function of its key alone and the same key always gives the same bits, whether
+solved now or found in a ``PropellerCache`` (results never depend on what was solved before).
+The force and the moment about the hub are turned back by +phi; the moment about the CG is
+the hub moment plus (P - CG) x F. Scalars (rpm, thrust, torque, power, the azimuth-averaged
+disc velocities) are invariant.
+
+Against a solution in the body-fixed azimuth frame (``aero.propeller.solve``) the shared one
+differs by the azimuthal quadrature error of turning the inflow by a fraction of the element
+spacing (36 stations: relative differences ~1e-9-1e-6 in the loads; ``tests/test_propeller.py``
+checks the bound) and by the key rounding (1e-9 m/s, 1e-9 rad/s).
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aero.propeller import RHO0_KGPM3, PropellerModel, PropellerSolution, solve
+
+#: Decimals of the canonical inputs (m/s, rad/s, throttle, kg/m^3) that make a cache key.
+KEY_DECIMALS = 9
+_SCALARS = ("rpm", "thrust_N", "torque_Nm", "power_W", "v_axial_disc_mps",
+            "v_tangential_disc_mps", "vortex_ring_fraction", "converged", "n_solves")
+
+
+@dataclass(eq=False)
+class PropellerCache:
+    """Canonical solutions by key, per propeller model (a mutable memo, safe to share between
+    threads; ``max_entries`` bounds it, oldest dropped first). ``hits`` / ``misses`` count
+    the look-ups."""
+
+    max_entries: int = 100_000
+    entries: dict = field(default_factory=dict, repr=False)
+    hits: int = 0
+    misses: int = 0
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def lookup(self, keys: list) -> dict:
+        """The cached entries among ``keys``."""
+        with self._lock:
+            return {k: self.entries[k] for k in keys if k in self.entries}
+
+    def store(self, items: dict, hits: int) -> None:
+        with self._lock:
+            self.hits += hits
+            self.misses += len(items)
+            for k, v in items.items():
+                if len(self.entries) >= self.max_entries:
+                    self.entries.pop(next(iter(self.entries)))
+                self.entries[k] = v
+
+
+def _rotate(x: np.ndarray, e1: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
+    """Rodrigues rotation of the rows of x (N, 3) about the unit e1 by angles (cos, sin)."""
+    along = (x @ e1)[:, None] * e1
+    return (x - along) * cos[:, None] + np.cross(e1, x) * sin[:, None] + along
+
+
+def solve_shared(model: PropellerModel, velocity_body_mps, *, throttle, omega_body_radps,
+                 cg_m, density_kgpm3=RHO0_KGPM3,
+                 cache: PropellerCache | None = None) -> PropellerSolution:
+    """Power-matched solutions at N conditions through the canonical azimuth frame (module
+    docstring); arguments as ``aero.propeller.solve``, arrays (N, 3) and (N,)."""
+    vel = np.atleast_2d(np.asarray(velocity_body_mps, dtype=float))
+    n = vel.shape[0]
+    omg = np.broadcast_to(np.asarray(omega_body_radps, dtype=float), (n, 3))
+    tau = np.broadcast_to(np.asarray(throttle, dtype=float), (n,))
+    rho = np.broadcast_to(np.asarray(density_kgpm3, dtype=float), (n,))
+    cache = cache if cache is not None else PropellerCache()
+    e1, e2, e3 = model.frame
+    rel = np.asarray(model.propeller.position_m, float) - np.asarray(cg_m, float)
+    v_c = vel + np.cross(omg, rel)
+    axial = v_c @ e1
+    c2, c3 = v_c @ e2, v_c @ e3
+    inplane = np.hypot(c2, c3)
+    phi = np.where(inplane > 0.0, np.arctan2(c3, c2), 0.0)
+    cos, sin = np.cos(phi), np.sin(phi)
+    omg_c = _rotate(omg, e1, cos, -sin)  # turned by -phi
+    key_arr = np.round(np.column_stack([axial, inplane, omg_c @ e1, omg_c @ e2, omg_c @ e3,
+                                        tau, rho]), KEY_DECIMALS) + 0.0
+    keys = [(model, *row) for row in key_arr.tolist()]  # models hash by identity
+    found = cache.lookup(list(dict.fromkeys(keys)))
+    todo = [k for k in dict.fromkeys(keys) if k not in found]
+    if todo:
+        rows = np.array([k[1:] for k in todo])
+        w = rows[:, 2:5] @ model.frame  # canonical omega and disc-centre velocity, body axes
+        vc = rows[:, :1] * e1 + rows[:, 1:2] * e2
+        sol = solve(model, vc - np.cross(w, rel), throttle=rows[:, 5], omega_body_radps=w,
+                    cg_m=cg_m, density_kgpm3=rows[:, 6])
+        hub = sol.moment_body_Nm - np.cross(rel, sol.force_body_N)
+        new = {k: (sol.force_body_N[j], hub[j], *(getattr(sol, s)[j] for s in _SCALARS))
+               for j, k in enumerate(todo)}
+        found.update(new)
+    cache.store(new if todo else {}, n - len(todo))
+    got = [found[k] for k in keys]
+    force = _rotate(np.array([g[0] for g in got]), e1, cos, sin)
+    moment = _rotate(np.array([g[1] for g in got]), e1, cos, sin) + np.cross(rel, force)
+    scalars = {s: np.array([g[2 + j] for g in got]) for j, s in enumerate(_SCALARS)}
+    return PropellerSolution(model=model, force_body_N=force, moment_body_Nm=moment,
+                             axial_inflow_mps=axial, inplane_inflow_mps=inplane,
+                             density_kgpm3=np.array(rho), **scalars)

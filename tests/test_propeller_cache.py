@@ -1,0 +1,88 @@
+"""Propeller solutions shared through the canonical azimuth frame (aero.propeller_cache).
+
+References: the rotor's axisymmetry (DESIGN.md, "Propeller coefficients": the solution
+depends on the axial inflow, the in-plane inflow magnitude, the rates and the rpm; the loads
+rotate with the in-plane direction), checked exactly where it is exact -- a turn of the
+inflow by a whole number of azimuth stations (10 deg for 36) only relabels the elements --
+and against the body-fixed-azimuth solution (``aero.propeller.solve``) elsewhere, where the
+two differ by the 36-station azimuth quadrature only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from aero import propeller as P
+from aero.propeller_cache import PropellerCache, solve_shared
+from twing_sim.vehicle import load_vehicle
+
+
+@pytest.fixture(scope="module")
+def rotor():
+    geom = load_vehicle("twing").aero
+    return P.discretise(geom.propellers[0]), np.asarray(geom.cg_m)
+
+
+def _inflow(model, speed, axial_fraction, angle_deg):
+    e1, e2, e3 = model.frame
+    a = np.radians(angle_deg)
+    side = np.cos(a)[:, None] * e2 + np.sin(a)[:, None] * e3
+    return speed * (axial_fraction * e1 + np.sqrt(1 - axial_fraction**2) * side)
+
+
+def test_whole_station_turns_match_the_body_fixed_solution(rotor):
+    model, cg = rotor
+    vel = _inflow(model, 20.0, 0.3, np.array([0.0, 10.0, 40.0, 130.0, 270.0]))
+    rates = np.array([0.1, -0.2, 0.05])
+    direct = P.solve(model, vel, throttle=0.6, omega_body_radps=rates, cg_m=cg)
+    shared = solve_shared(model, vel, throttle=0.6, omega_body_radps=rates, cg_m=cg)
+    # the rates do not turn with the inflow here, so only the zero-rate rows are pure
+    # relabelings of the canonical problem; compare everything with the rate-free solve too
+    still = P.solve(model, vel, throttle=0.6, cg_m=cg)
+    still_s = solve_shared(model, vel, throttle=0.6, omega_body_radps=np.zeros(3), cg_m=cg)
+    np.testing.assert_allclose(still_s.force_body_N, still.force_body_N, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(still_s.moment_body_Nm, still.moment_body_Nm, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(still_s.rpm, still.rpm, rtol=1e-9)
+    # with rates: the same physics, within the azimuth quadrature (forces ~100 N)
+    np.testing.assert_allclose(shared.force_body_N, direct.force_body_N, rtol=0, atol=0.05)
+    np.testing.assert_allclose(shared.rpm, direct.rpm, rtol=1e-4)
+
+
+def test_loads_turn_with_the_inplane_direction(rotor):
+    model, cg = rotor
+    angles = np.array([3.0, 47.0, 201.0])
+    vel = _inflow(model, 30.0, 0.2, angles)
+    sol = solve_shared(model, vel, throttle=0.5, omega_body_radps=np.zeros(3), cg_m=cg)
+    e1 = model.frame[0]
+    # thrust and rpm independent of the direction; the in-plane force turns with it
+    np.testing.assert_array_equal(sol.rpm, sol.rpm[0])
+    np.testing.assert_allclose(sol.force_body_N @ e1, sol.force_body_N[0] @ e1, rtol=1e-12)
+    fin = sol.force_body_N - np.outer(sol.force_body_N @ e1, e1)
+    c, s = fin @ model.frame[1], fin @ model.frame[2]
+    np.testing.assert_allclose(np.degrees(np.diff(np.unwrap(np.arctan2(s, c)))),
+                               np.diff(angles), atol=1e-9)
+    # against the body-fixed azimuth grid at 30 m/s: quadrature differences only
+    direct = P.solve(model, vel, throttle=0.5, cg_m=cg)
+    np.testing.assert_allclose(sol.force_body_N, direct.force_body_N, rtol=0, atol=0.05)
+    np.testing.assert_allclose(sol.power_W, direct.power_W, rtol=1e-4)
+
+
+def test_cache_hits_give_the_same_bits_as_a_fresh_solve(rotor):
+    model, cg = rotor
+    vel = _inflow(model, 15.0, 0.5, np.array([20.0, 140.0, 20.0]))
+    cache = PropellerCache()
+    first = solve_shared(model, vel[:2], throttle=0.7, omega_body_radps=np.zeros(3), cg_m=cg,
+                         cache=cache)
+    assert (cache.hits, cache.misses) == (1, 1)  # the two directions share one solution
+    again = solve_shared(model, vel, throttle=0.7, omega_body_radps=np.zeros(3), cg_m=cg,
+                         cache=cache)
+    assert (cache.hits, cache.misses) == (4, 1)
+    fresh = solve_shared(model, vel, throttle=0.7, omega_body_radps=np.zeros(3), cg_m=cg)
+    for field in ("force_body_N", "moment_body_Nm", "rpm", "power_W", "v_axial_disc_mps"):
+        np.testing.assert_array_equal(getattr(again, field), getattr(fresh, field))
+        np.testing.assert_array_equal(getattr(again, field)[:2], getattr(first, field))
+    small = PropellerCache(max_entries=1)
+    solve_shared(model, vel[:2], throttle=[0.2, 0.3], omega_body_radps=np.zeros(3), cg_m=cg,
+                 cache=small)
+    assert len(small.entries) == 1
