@@ -30,7 +30,7 @@ from aero import propeller as P
 from aero.geometry import AeroGeometry, SurfaceKind
 from aero.mesh import Grid, Mesh, SlipstreamEdge, build_mesh
 from aero.panel import PanelSystem, deflected_normals
-from aero.propeller_cache import PropellerCache, solve_shared
+from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
 from aero.slipstream import SlipstreamModel, development_factor, slipstream_velocity
 from aero.viscous import body_parasite_drag, viscous_correction
 
@@ -192,9 +192,10 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                     propeller_cache: PropellerCache | None = None) -> ConditionResult:
     """Every load case of one flight condition (see the module docstring).
 
-    The propellers are solved in their canonical azimuth frames (``aero.propeller_cache``):
-    flow cases with the same rotor inflow share one solution, and so do conditions when
-    they are given the same ``propeller_cache`` (results do not depend on it).
+    The propellers are solved in their canonical azimuth frames (``aero.propeller_cache``),
+    a mirror-image pair as one rotor: flow cases with the same rotor problem share one
+    solution, and so do conditions given the same ``propeller_cache`` (results do not
+    depend on it).
     """
     t0 = time.perf_counter()
     props = geometry.propellers
@@ -205,8 +206,8 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     vel, rates, tau, steps, diff_shift = _flow_perturbations(cond, settings, len(props), prop_y)
     cache = propeller_cache if propeller_cache is not None else PropellerCache()
     sols = [solve_shared(m, vel, throttle=tau[:, i], omega_body_radps=rates, cg_m=cg,
-                         density_kgpm3=cond.density_kgpm3, cache=cache)
-            for i, m in enumerate(models)]
+                         density_kgpm3=cond.density_kgpm3, cache=cache, mirror_of=partner)
+            for i, (m, partner) in enumerate(zip(models, mirror_partners(models), strict=True))]
     slips = [P.slipstream_at(s, wing_distance(geometry, p), settings.slipstream_model)
              for s, p in zip(sols, props, strict=True)]
     edges = tuple(SlipstreamEdge(p.position_m[1], p.position_m[2], float(sl.edge_radius_m[0]))

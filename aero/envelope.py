@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from aero.cases import CaseSettings
-from aero.geometry import AeroGeometry, Propeller, Rotation
+from aero.geometry import AeroGeometry
+from aero.propeller_cache import is_mirror_image
 
 __all__ = ["Envelope", "MirrorMap", "Plan", "Regime", "RegimePlan", "control_deflections",
            "deflection_axis", "mirror_arrays", "mirror_map", "plan"]
@@ -101,29 +102,6 @@ class MirrorMap:
     propeller: tuple[int, ...]
 
 
-def _same_propeller(a: Propeller, b: Propeller) -> bool:
-    """b is a's mirror image: position and axis mirrored, opposite rotation, same blade,
-    engine and section."""
-    pa, pb = np.asarray(a.position_m), np.asarray(b.position_m)
-    if not (np.array_equal(pa * FORCE_MIRROR, pb)
-            and np.array_equal(np.asarray(a.axis) * FORCE_MIRROR, np.asarray(b.axis))):
-        return False
-    if {a.rotation, b.rotation} != {Rotation.RIGHT, Rotation.LEFT}:
-        return False
-    if (a.diameter_m, a.blades, a.hub_radius_m, a.section) != (
-            b.diameter_m, b.blades, b.hub_radius_m, b.section):
-        return False
-    blade = all(np.array_equal(getattr(a.blade, k), getattr(b.blade, k))
-                for k in ("r_R", "c_R", "beta_rad"))
-    ea, eb = a.engine, b.engine
-    if (ea is None) != (eb is None):
-        return False
-    engine = ea is None or (ea.max_power_W == eb.max_power_W and all(
-        np.array_equal(getattr(ea, k), getattr(eb, k))
-        for k in ("rpm", "power_full_W", "power_idle_W")))
-    return blade and engine
-
-
 def mirror_map(geometry: AeroGeometry) -> MirrorMap:
     """The vehicle's left-right mirror partners; ``ValueError`` saying why when the geometry
     is not symmetric about its x-z plane (then no sideslip may be mirrored)."""
@@ -147,7 +125,7 @@ def mirror_map(geometry: AeroGeometry) -> MirrorMap:
     names = [cs.name for s in geometry.surfaces for cs in s.control_surfaces]
     props = []
     for p in geometry.propellers:
-        j = next((j for j, o in enumerate(geometry.propellers) if _same_propeller(p, o)), None)
+        j = next((j for j, o in enumerate(geometry.propellers) if is_mirror_image(p, o)), None)
         if j is None:
             raise ValueError(f"propeller {p.name!r} has no mirror partner")
         props.append(j)

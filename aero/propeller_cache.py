@@ -28,10 +28,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from aero.geometry import Propeller, Rotation
 from aero.propeller import RHO0_KGPM3, PropellerModel, PropellerSolution, solve
 
 #: Decimals of the canonical inputs (m/s, rad/s, throttle, kg/m^3) that make a cache key.
 KEY_DECIMALS = 9
+_MIRROR = np.array([1.0, -1.0, 1.0])  # y -> -y on a (polar) vector; axial ones: -_MIRROR
 _SCALARS = ("rpm", "thrust_N", "torque_Nm", "power_W", "v_axial_disc_mps",
             "v_tangential_disc_mps", "vortex_ring_fraction", "converged", "n_solves")
 
@@ -63,6 +65,43 @@ class PropellerCache:
                 self.entries[k] = v
 
 
+def is_mirror_image(a: Propeller, b: Propeller) -> bool:
+    """b is a's mirror image: position and axis mirrored, opposite rotation, same blade,
+    engine and section."""
+    pa, pb = np.asarray(a.position_m), np.asarray(b.position_m)
+    if not (np.array_equal(pa * _MIRROR, pb)
+            and np.array_equal(np.asarray(a.axis) * _MIRROR, np.asarray(b.axis))):
+        return False
+    if {a.rotation, b.rotation} != {Rotation.RIGHT, Rotation.LEFT}:
+        return False
+    if (a.diameter_m, a.blades, a.hub_radius_m, a.section) != (
+            b.diameter_m, b.blades, b.hub_radius_m, b.section):
+        return False
+    blade = all(np.array_equal(getattr(a.blade, k), getattr(b.blade, k))
+                for k in ("r_R", "c_R", "beta_rad"))
+    ea, eb = a.engine, b.engine
+    if (ea is None) != (eb is None):
+        return False
+    engine = ea is None or (ea.max_power_W == eb.max_power_W and all(
+        np.array_equal(getattr(ea, k), getattr(eb, k))
+        for k in ("rpm", "power_full_W", "power_idle_W")))
+    return blade and engine
+
+
+def mirror_partners(models) -> tuple:
+    """For each model, the model whose problems it can borrow by the vehicle's mirror y -> -y
+    (``is_mirror_image``, with the thrust axis in the x-z plane so both share one azimuth
+    frame), or None. The first of each pair solves for both."""
+    out = []
+    for i, m in enumerate(models):
+        j = next((j for j, o in enumerate(models[:i])
+                  if is_mirror_image(o.propeller, m.propeller) and m.propeller.axis[1] == 0.0
+                  and o.n_radial == m.n_radial and o.n_azimuth == m.n_azimuth
+                  and np.array_equal(o.frame, m.frame) and out[j] is None), None)
+        out.append(None if j is None else models[j])
+    return tuple(out)
+
+
 def _rotate(x: np.ndarray, e1: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
     """Rodrigues rotation of the rows of x (N, 3) about the unit e1 by angles (cos, sin)."""
     along = (x @ e1)[:, None] * e1
@@ -71,18 +110,25 @@ def _rotate(x: np.ndarray, e1: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> 
 
 def solve_shared(model: PropellerModel, velocity_body_mps, *, throttle, omega_body_radps,
                  cg_m, density_kgpm3=RHO0_KGPM3,
-                 cache: PropellerCache | None = None) -> PropellerSolution:
+                 cache: PropellerCache | None = None,
+                 mirror_of: PropellerModel | None = None) -> PropellerSolution:
     """Power-matched solutions at N conditions through the canonical azimuth frame (module
-    docstring); arguments as ``aero.propeller.solve``, arrays (N, 3) and (N,)."""
+    docstring); arguments as ``aero.propeller.solve``, arrays (N, 3) and (N,). With
+    ``mirror_of`` (``mirror_partners``) each problem is solved as the mirror image of that
+    model's (inflow and rates mirrored, loads mirrored back), so the pair shares entries."""
     vel = np.atleast_2d(np.asarray(velocity_body_mps, dtype=float))
     n = vel.shape[0]
     omg = np.broadcast_to(np.asarray(omega_body_radps, dtype=float), (n, 3))
     tau = np.broadcast_to(np.asarray(throttle, dtype=float), (n,))
     rho = np.broadcast_to(np.asarray(density_kgpm3, dtype=float), (n,))
     cache = cache if cache is not None else PropellerCache()
-    e1, e2, e3 = model.frame
     rel = np.asarray(model.propeller.position_m, float) - np.asarray(cg_m, float)
     v_c = vel + np.cross(omg, rel)
+    own, own_rel = model, rel
+    if mirror_of is not None:  # the partner's problem: v_c, omega mirrored (omega axial)
+        model, v_c, omg = mirror_of, v_c * _MIRROR, -omg * _MIRROR
+        rel = np.asarray(model.propeller.position_m, float) - np.asarray(cg_m, float)
+    e1, e2, e3 = model.frame
     axial = v_c @ e1
     c2, c3 = v_c @ e2, v_c @ e3
     inplane = np.hypot(c2, c3)
@@ -107,8 +153,11 @@ def solve_shared(model: PropellerModel, velocity_body_mps, *, throttle, omega_bo
     cache.store(new if todo else {}, n - len(todo))
     got = [found[k] for k in keys]
     force = _rotate(np.array([g[0] for g in got]), e1, cos, sin)
-    moment = _rotate(np.array([g[1] for g in got]), e1, cos, sin) + np.cross(rel, force)
+    hub = _rotate(np.array([g[1] for g in got]), e1, cos, sin)
+    if mirror_of is not None:
+        force, hub = force * _MIRROR, -hub * _MIRROR
     scalars = {s: np.array([g[2 + j] for g in got]) for j, s in enumerate(_SCALARS)}
-    return PropellerSolution(model=model, force_body_N=force, moment_body_Nm=moment,
+    return PropellerSolution(model=own, force_body_N=force,
+                             moment_body_Nm=hub + np.cross(own_rel, force),
                              axial_inflow_mps=axial, inplane_inflow_mps=inplane,
                              density_kgpm3=np.array(rho), **scalars)

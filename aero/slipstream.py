@@ -17,6 +17,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 #: Sanity range for the annulus area ratio K_v of Eq. 2 (contracted / disc annulus area).
@@ -125,25 +126,43 @@ def slipstream_profiles(r_m, r_prime_m, v_ia, v_it, k_d) -> tuple[np.ndarray, np
 
 
 # --------------------------------------------------------------------------- Eq. 4
-def _interp_last(x, xp, fp) -> np.ndarray:
-    """Linear interpolation of fp(xp) at x, row-wise: x (S), xp/fp (L, n), S and L broadcast.
+@nb.njit(cache=True)
+def _bracket(x, row, xp):
+    """Per element e: the station interval i0 (xp[row[e], i0] <= x[e], clamped to the ends)
+    and the clamped fraction t in [0, 1] across it (0 across a zero-width interval)."""
+    n = xp.shape[1]
+    i0 = np.empty(x.shape[0], dtype=np.int64)
+    t = np.empty(x.shape[0])
+    for e in range(x.shape[0]):
+        r = row[e]
+        cnt = 0
+        for j in range(n):
+            cnt += xp[r, j] <= x[e]
+        i = min(max(cnt - 1, 0), n - 2)
+        width = xp[r, i + 1] - xp[r, i]
+        f = (x[e] - xp[r, i]) / width if width > 0.0 else 0.0
+        i0[e] = i
+        t[e] = min(max(f, 0.0), 1.0)
+    return i0, t
 
-    Clamped to the end values outside [xp_1, xp_n]; no loop over points or stations.
-    """
+
+def _interp_last(x, xp, *fps) -> list[np.ndarray]:
+    """Linear interpolation of each fp(xp) at x, row-wise: x (S), xp/fp (L, n), S and L
+    broadcast. Clamped to the end values outside [xp_1, xp_n]; compiled, one bracket
+    search for all ``fps``."""
     n = xp.shape[-1]
-    cnt = np.sum(xp <= x[..., None], axis=-1)
-    out_shape = cnt.shape
-    i0 = np.clip(cnt - 1, 0, n - 2)[..., None]
-    xp_b = np.broadcast_to(xp, out_shape + (n,))
-    fp_b = np.broadcast_to(fp, out_shape + (n,))
-    x0 = np.take_along_axis(xp_b, i0, -1)[..., 0]
-    x1 = np.take_along_axis(xp_b, i0 + 1, -1)[..., 0]
-    f0 = np.take_along_axis(fp_b, i0, -1)[..., 0]
-    f1 = np.take_along_axis(fp_b, i0 + 1, -1)[..., 0]
-    width = x1 - x0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(width > 0.0, (x - x0) / np.where(width > 0.0, width, 1.0), 0.0)
-    return f0 + np.clip(t, 0.0, 1.0) * (f1 - f0)
+    shape = np.broadcast_shapes(np.shape(x), xp.shape[:-1])
+    rows = np.broadcast_to(np.arange(int(np.prod(xp.shape[:-1]))).reshape(xp.shape[:-1]),
+                           shape).ravel()
+    xb = np.ascontiguousarray(np.broadcast_to(x, shape), dtype=float).ravel()
+    xp2 = np.ascontiguousarray(xp, dtype=float).reshape(-1, n)
+    i0, t = _bracket(xb, np.ascontiguousarray(rows), xp2)
+    out = []
+    for fp in fps:
+        f2 = np.broadcast_to(fp, xp.shape).reshape(-1, n)
+        f0, f1 = f2[rows, i0], f2[rows, i0 + 1]
+        out.append((f0 + t * (f1 - f0)).reshape(shape))
+    return out
 
 
 def _axis_coordinates(points, centre, axis):
@@ -198,9 +217,8 @@ def slipstream_velocity(
     """
     t, s, r_vec, r = _axis_coordinates(points, centre, axis)
     rp = _f(radius_stations_prime)
-    va = _interp_last(r, rp, _f(v_ia_prime))
     vt_st = _f(v_it_prime)
-    vt = _interp_last(r, rp, vt_st)
+    va, vt = _interp_last(r, rp, _f(v_ia_prime), vt_st)
     r1 = rp[..., 0]
     with np.errstate(divide="ignore", invalid="ignore"):
         core = vt_st[..., 0] * (np.minimum(r, r1) / np.where(r1 > 0.0, r1, 1.0))

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from aero import propeller as P
-from aero.propeller_cache import PropellerCache, solve_shared
+from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
 from twing_sim.vehicle import load_vehicle
 
 
@@ -86,3 +86,32 @@ def test_cache_hits_give_the_same_bits_as_a_fresh_solve(rotor):
     solve_shared(model, vel[:2], throttle=[0.2, 0.3], omega_body_radps=np.zeros(3), cg_m=cg,
                  cache=small)
     assert len(small.entries) == 1
+
+
+def test_mirror_pair_shares_one_rotor():
+    """The twing's counter-rotating pair is a mirror image (y -> -y: position, rotation
+    sense); the port rotor's problem mirrored is the starboard rotor's, and on the
+    36-station grid the mirror psi -> pi - psi is a relabeling, so away from the
+    vortex-ring state (where the element iteration order can pick another root) the
+    borrowed solution equals the port rotor's own."""
+    geom = load_vehicle("twing").aero
+    models = tuple(P.discretise(p) for p in geom.propellers)
+    partners = mirror_partners(models)
+    assert partners[0] is None and partners[1] is models[0]
+    rng = np.random.default_rng(7)
+    vel = np.column_stack([rng.uniform(2, 30, 6), rng.normal(0, 8, 6), rng.normal(0, 8, 6)])
+    rates = rng.normal(0, 0.3, (6, 3))
+    cache = PropellerCache()
+    own = solve_shared(models[1], vel, throttle=0.6, omega_body_radps=rates, cg_m=geom.cg_m)
+    port = solve_shared(models[0], vel * [1, -1, 1], throttle=0.6,
+                        omega_body_radps=rates * [-1, 1, -1], cg_m=geom.cg_m, cache=cache)
+    borrowed = solve_shared(models[1], vel, throttle=0.6, omega_body_radps=rates,
+                            cg_m=geom.cg_m, cache=cache, mirror_of=models[0])
+    assert cache.misses == 6 and cache.hits == 6  # the mirrored problems are the same keys
+    assert np.all(own.vortex_ring_fraction == 0.0)
+    np.testing.assert_allclose(borrowed.force_body_N, own.force_body_N, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(borrowed.moment_body_Nm, own.moment_body_Nm, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(borrowed.rpm, own.rpm, rtol=1e-10)
+    # and the borrowed loads are the port rotor's mirrored
+    np.testing.assert_array_equal(borrowed.force_body_N, port.force_body_N * [1, -1, 1])
+    np.testing.assert_array_equal(borrowed.rpm, port.rpm)
