@@ -25,6 +25,7 @@ kept) and the sweep angle is returned per strip so the panel loads can be correc
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 
@@ -238,8 +239,10 @@ def build_mesh(geometry: AeroGeometry, grid: str | Grid = "medium",
                     counts[k] = shared[key]
             n_chord = grid.n_chord if surf.kind is SurfaceKind.WING else max(
                 2, -(-grid.n_chord // 2))  # other surfaces: half the wing's chordwise count
-            built[(si, side)] = _panel_copy(surf, si, side, _zoned_stations(bounds, counts),
-                                            n_chord, controls, slipstream)
+            blown = surf.kind in (SurfaceKind.WING, SurfaceKind.FIN)
+            built[(si, side)] = _panel_copy_cached(
+                surf, si, side, tuple(_zoned_stations(bounds, counts).tolist()), n_chord,
+                controls, slipstream if blown else ())
     parts = [built[(si, side)] for si, surf in enumerate(surfaces)
              for side in ((1, -1) if surf.mirrored else (0,))]
     return _assemble(parts, controls, tuple(s.name for s in surfaces))
@@ -274,6 +277,13 @@ def _with_body(geometry: AeroGeometry) -> tuple[LiftingSurface, ...]:
                               semispan_m=2 * hw, mirrored=False, vertical=True, span_sign=-1,
                               root_chord_m=b.length_m, tip_chord_m=b.length_m, **common)
     return (*geometry.surfaces, *horizontal, vertical)
+
+
+@functools.lru_cache(maxsize=256)
+def _panel_copy_cached(surf, si, side, stations: tuple, n_chord, controls, slipstream):
+    """``_panel_copy`` memoised on its (hashable) inputs: the surfaces that the slipstream
+    edges do not move (canard, body) are panelled once; read-only results."""
+    return _panel_copy(surf, si, side, np.array(stations), n_chord, controls, slipstream)
 
 
 def _panel_copy(surf, si, side, stations, n_chord, controls, slipstream):

@@ -59,10 +59,15 @@ class SegmentTable:
 
 
 def _dedupe(keys: np.ndarray):
-    """Unique rows of an integer key array: (index of first occurrence, inverse)."""
-    view = np.ascontiguousarray(keys).view([("", keys.dtype)] * keys.shape[1]).ravel()
-    _, first, inverse = np.unique(view, return_index=True, return_inverse=True)
-    return first, inverse.ravel()
+    """Unique rows of an integer key array: (index of first occurrence, inverse), rows in
+    lexicographic order (a stable lexsort, so "first" is the lowest index)."""
+    order = np.lexsort(keys.T[::-1])
+    srt = keys[order]
+    new = np.r_[True, np.any(srt[1:] != srt[:-1], axis=1)]
+    group = np.cumsum(new) - 1
+    inverse = np.empty(keys.shape[0], dtype=np.int64)
+    inverse[order] = group
+    return order[new], inverse
 
 
 def segment_table(mesh: Mesh, wake_dir: np.ndarray, core: np.ndarray) -> SegmentTable:
