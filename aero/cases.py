@@ -29,7 +29,7 @@ import numpy as np
 from aero import propeller as P
 from aero.geometry import AeroGeometry, SurfaceKind
 from aero.mesh import Grid, Mesh, SlipstreamEdge, build_mesh
-from aero.panel import PanelSystem, deflected_normals
+from aero.panel import PanelSystem, rotated_normals
 from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
 from aero.slipstream import SlipstreamModel, development_factor, slipstream_velocity
 from aero.viscous import body_parasite_drag, viscous_correction
@@ -179,6 +179,21 @@ def reference_edges(geometry: AeroGeometry) -> tuple[SlipstreamEdge, ...]:
         development_factor(wing_distance(geometry, p), p.radius_m))) for p in geometry.propellers)
 
 
+def _normal_wash(mesh: Mesh, onset_cp: np.ndarray, deflect: np.ndarray) -> np.ndarray:
+    """Right-hand sides -V_onset . n' (K, P) of the K cases: the flow cases' onsets
+    ``onset_cp`` (F, P, 3) on the mesh normals, then the control cases (rows F..K-1 of
+    ``deflect``, the fundamental onset) on their rotated normals (``aero.panel.deflected_normals``),
+    evaluated only where a case deflects a panel."""
+    n_flow = onset_cp.shape[0]
+    rhs = -np.einsum("kpc,pc->kp", onset_cp, mesh.normal)
+    delta = deflect[n_flow:] @ mesh.control_weight.T
+    out = np.concatenate([rhs, np.repeat(rhs[:1], delta.shape[0], axis=0)])
+    k, p = np.nonzero(delta)
+    n = rotated_normals(mesh.normal[p], mesh.hinge_axis[p], delta[k, p])
+    out[n_flow + k, p] = -np.sum(onset_cp[0, p] * n, axis=1)
+    return out
+
+
 def _moment_sum(arm: np.ndarray, force: np.ndarray) -> np.ndarray:
     """sum_p arm_p x force_kp: (P, 3) arms and (K, P, 3) forces -> (K, 3)."""
     fx, fy, fz = force[..., 0], force[..., 1], force[..., 2]
@@ -251,11 +266,9 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     deflect = np.array(deflect)
     k_flow = 9
     n_cases = len(names)
-    cp_all = np.concatenate([onset_cp, np.broadcast_to(onset_cp[:1], (n_cases - k_flow,
-                                                                      *onset_cp.shape[1:]))])
     mid_all = np.concatenate([onset_mid, np.broadcast_to(onset_mid[:1], (n_cases - k_flow,
                                                                          *onset_mid.shape[1:]))])
-    gamma = system.circulation(cp_all, deflected_normals(mesh, deflect))
+    gamma = system.solve(_normal_wash(mesh, onset_cp, deflect))
     f_inv = system.bound_loads(gamma, mid_all, cond.density_kgpm3)
     visc = viscous_correction(mesh, f_inv, mid_all, deflect, cond.density_kgpm3)
     arm = system.bound_mid_m - cg

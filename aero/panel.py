@@ -266,8 +266,14 @@ def deflected_normals(mesh: Mesh, deflection_rad) -> np.ndarray:
     one value per control surface (positive: trailing edge down / to port), or (K, P, 3) for
     K such rows (K, n_controls)."""
     delta = np.asarray(deflection_rad, dtype=float) @ mesh.control_weight.T
-    h, n = mesh.hinge_axis, mesh.normal
-    return n * np.cos(delta)[..., None] + np.cross(h, n) * np.sin(delta)[..., None]
+    return rotated_normals(mesh.normal, mesh.hinge_axis, delta)
+
+
+def rotated_normals(normal, hinge_axis, delta_rad) -> np.ndarray:
+    """n' = n cos(delta) + (h x n) sin(delta): unit normals (..., 3) turned about their hinge
+    axes by delta (...)."""
+    d = np.asarray(delta_rad, dtype=float)[..., None]
+    return normal * np.cos(d) + np.cross(hinge_axis, normal) * np.sin(d)
 
 
 @dataclass(frozen=True, eq=False)
@@ -327,8 +333,13 @@ class PanelSystem:
         onset_cp = np.asarray(onset_cp, dtype=float)
         onset_cp = onset_cp if onset_cp.ndim == 3 else onset_cp[None]
         n = self.mesh.normal[None] if normals is None else np.asarray(normals)
-        rhs = -np.einsum("kpc,kpc->pk", onset_cp, np.broadcast_to(n, onset_cp.shape))
-        return scipy.linalg.lu_solve(self.lu, rhs, check_finite=False).T
+        return self.solve(-np.einsum("kpc,kpc->kp", onset_cp, np.broadcast_to(n, onset_cp.shape)))
+
+    def solve(self, rhs) -> np.ndarray:
+        """Ring strengths (K, P) for K right-hand sides (K, P), the normal wash to cancel
+        -V_onset . n at each control point; one multi-RHS LU solve."""
+        rhs = np.atleast_2d(np.asarray(rhs, dtype=float))
+        return scipy.linalg.lu_solve(self.lu, rhs.T, check_finite=False).T
 
     def bound_loads(self, gamma, onset_mid, density_kgpm3) -> np.ndarray:
         """Kutta-Joukowski force on each bound segment (K, P, 3), N."""

@@ -3,8 +3,10 @@
 The demonstrator at the paper's hover point (20 ft/s crosswind, throttle 0.57) and in
 cruise, on the coarse, medium and fine grids: mesh, influence matrices, one LU, the
 fundamental + 8 auxiliary flow cases + every control surface at its tabulated deflections,
-viscous corrections. The propeller solutions are included (``--no-props`` subtracts them by
-timing ``aero.propeller.solve`` alone). Median of ``--repeat`` runs after a warm-up, on the
+viscous corrections. The propeller solutions are included; the "w/o props" column subtracts
+them, timed alone as ``solve_condition`` makes them (``aero.propeller_cache.solve_shared``,
+canonical azimuth frame, the mirror pair as one rotor, a fresh cache per condition).
+Median of ``--repeat`` runs after a warm-up, on the
 threads numba and BLAS are given (``NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1`` for one core).
 Targets (issue: panel method): medium <= 25 ms per condition on one core, fine <= 1 s.
 
@@ -34,6 +36,7 @@ from aero.cases import (  # noqa: E402
     _flow_perturbations,
     solve_condition,
 )
+from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared  # noqa: E402
 from twing_sim.vehicle import load_vehicle  # noqa: E402
 
 CONDITIONS = {"hover_crosswind": FlightCondition(6.096, np.radians(90.0), 0.0, 0.57),
@@ -63,8 +66,11 @@ def main(argv=None) -> int:
                                                  np.array([p.position_m[1] for p in
                                                            geom.propellers]))
         def props(vel=vel, tau=tau, rates=rates):
-            return [P.solve(m, vel, throttle=tau[:, i], omega_body_radps=rates, cg_m=geom.cg_m)
-                    for i, m in enumerate(models)]
+            cache = PropellerCache()
+            return [solve_shared(m, vel, throttle=tau[:, i], omega_body_radps=rates,
+                                 cg_m=geom.cg_m, cache=cache, mirror_of=partner)
+                    for i, (m, partner) in enumerate(zip(models, mirror_partners(models),
+                                                         strict=True))]
 
         t_prop = median_time(props, args.repeat)
         for grid in args.grids.split(","):
