@@ -21,6 +21,7 @@ not on the canard or the body (the paper's assumption 2).
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -179,6 +180,43 @@ def reference_edges(geometry: AeroGeometry) -> tuple[SlipstreamEdge, ...]:
         development_factor(wing_distance(geometry, p), p.radius_m))) for p in geometry.propellers)
 
 
+@dataclass(eq=False)
+class SolveCache:
+    """What the conditions one worker solves can share; results never depend on it.
+
+    ``propellers``: power-matched solutions by canonical key (``aero.propeller_cache``).
+    ``systems``: meshes with their factorised panel systems by their exact inputs (grid,
+    slipstream edges, wake direction), the most recent ones up to ``max_bytes`` of matrices:
+    conditions with the same slipstream edges and freestream direction share one (every
+    alpha and beta at V = 0). One cache per geometry and settings; thread-safe.
+    """
+
+    propellers: PropellerCache = field(default_factory=PropellerCache)
+    max_bytes: int = 96 * 2**20
+    systems: dict = field(default_factory=dict, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def system(self, key, build):
+        """The (mesh, PanelSystem) stored under ``key``, else ``build()``'s, stored."""
+        with self._lock:
+            hit = self.systems.get(key)
+        if hit is not None:
+            return hit
+        made = build()
+        size = lambda entry: entry[1].v_bound_t.nbytes + entry[1].lu[0].nbytes  # noqa: E731
+        with self._lock:
+            self.systems[key] = made
+            while sum(size(e) for e in self.systems.values()) > self.max_bytes:
+                self.systems.pop(next(iter(self.systems)))
+        return made
+
+
+def _panel_system(geometry: AeroGeometry, grid: str, edges, free_dir) -> tuple:
+    """The mesh for the slipstream edges and its factorised system for the wake direction."""
+    mesh = build_mesh(geometry, Grid.parse(grid), edges, reference_edges(geometry))
+    return mesh, PanelSystem.build(mesh, free_dir)
+
+
 def _normal_wash(mesh: Mesh, onset_cp: np.ndarray, deflect: np.ndarray) -> np.ndarray:
     """Right-hand sides -V_onset . n' (K, P) of the K cases: the flow cases' onsets
     ``onset_cp`` (F, P, 3) on the mesh normals, then the control cases (rows F..K-1 of
@@ -204,13 +242,13 @@ def _moment_sum(arm: np.ndarray, force: np.ndarray) -> np.ndarray:
 def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                     settings: CaseSettings = CaseSettings(),
                     models: tuple | None = None,
-                    propeller_cache: PropellerCache | None = None) -> ConditionResult:
+                    cache: SolveCache | None = None) -> ConditionResult:
     """Every load case of one flight condition (see the module docstring).
 
     The propellers are solved in their canonical azimuth frames (``aero.propeller_cache``),
     a mirror-image pair as one rotor: flow cases with the same rotor problem share one
-    solution, and so do conditions given the same ``propeller_cache`` (results do not
-    depend on it).
+    solution, and so do conditions given the same ``cache`` (``SolveCache``, which also
+    keeps the last factorised panel systems); results do not depend on it.
     """
     t0 = time.perf_counter()
     props = geometry.propellers
@@ -219,18 +257,21 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                              for p in props)
     prop_y = np.array([p.position_m[1] for p in props])
     vel, rates, tau, steps, diff_shift = _flow_perturbations(cond, settings, len(props), prop_y)
-    cache = propeller_cache if propeller_cache is not None else PropellerCache()
+    cache = cache if cache is not None else SolveCache()
     sols = [solve_shared(m, vel, throttle=tau[:, i], omega_body_radps=rates, cg_m=cg,
-                         density_kgpm3=cond.density_kgpm3, cache=cache, mirror_of=partner)
+                         density_kgpm3=cond.density_kgpm3, cache=cache.propellers,
+                         mirror_of=partner)
             for i, (m, partner) in enumerate(zip(models, mirror_partners(models), strict=True))]
     slips = [P.slipstream_at(s, wing_distance(geometry, p), settings.slipstream_model)
              for s, p in zip(sols, props, strict=True)]
     edges = tuple(SlipstreamEdge(p.position_m[1], p.position_m[2], float(sl.edge_radius_m[0]))
                   for p, sl in zip(props, slips, strict=True))
-    mesh = build_mesh(geometry, Grid.parse(settings.grid), edges, reference_edges(geometry))
     v_air = -vel[0]
     speed = np.linalg.norm(v_air)
-    system = PanelSystem.build(mesh, v_air / speed if speed > 0.5 else np.zeros(3))
+    free_dir = v_air / speed if speed > 0.5 else np.zeros(3)
+    key = (id(geometry), settings.grid, edges, tuple(free_dir.tolist()))
+    mesh, system = cache.system(key, lambda: _panel_system(geometry, settings.grid, edges,
+                                                           free_dir))
     # onset at control points and bound midpoints for the 9 flow cases
     kinds = {s.name: s.kind for s in geometry.surfaces}
     blown = np.array([kinds.get(n) in (SurfaceKind.WING, SurfaceKind.FIN)

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 import aero
-from aero.cases import CaseSettings, FlightCondition, solve_condition
+from aero.cases import CaseSettings, FlightCondition, SolveCache, solve_condition
 from aero.envelope import (
     RATE_CASES,
     REGIMES,
@@ -55,7 +55,6 @@ from aero.envelope import (
 )
 from aero.geometry import AeroGeometry
 from aero.mesh import Grid
-from aero.propeller_cache import PropellerCache
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "DatabaseError", "build_database", "deflection_axis",
            "open_database", "required_variables", "validate"]
@@ -95,18 +94,18 @@ class Job:
 
 
 _MODELS: dict[str, tuple] = {}  # per worker process: discretised propellers and the
-_MODELS_LOCK = threading.Lock()  # propeller-solution cache (aero.propeller_cache) by job key
+_MODELS_LOCK = threading.Lock()  # SolveCache (aero.cases) by job key
 
 
 def _models(job: Job) -> tuple:
-    """(discretised propellers, PropellerCache) of this worker for the job."""
+    """(discretised propellers, SolveCache) of this worker for the job."""
     from aero.propeller import discretise
 
     with _MODELS_LOCK:
         if job.key not in _MODELS:
             st = job.settings
             _MODELS[job.key] = (tuple(discretise(p, st.n_radial, st.n_azimuth)
-                                      for p in job.geometry.propellers), PropellerCache())
+                                      for p in job.geometry.propellers), SolveCache())
         return _MODELS[job.key]
 
 
@@ -121,7 +120,7 @@ def solve_conditions(job: Job, conditions: np.ndarray) -> dict[str, np.ndarray]:
         try:
             r = solve_condition(job.geometry, FlightCondition(float(v), float(a), float(b),
                                                               float(t), DENSITY_KGPM3),
-                                job.settings, models, propeller_cache=cache)
+                                job.settings, models, cache=cache)
         except Exception as exc:
             raise RuntimeError(f"solving {where}: {type(exc).__name__}: {exc}") from exc
         if r.strips["controls"] != expect:

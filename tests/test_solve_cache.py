@@ -1,0 +1,58 @@
+"""What conditions share in a database build (aero.cases.SolveCache): results never depend
+on it, and still-air conditions share one factorised system.
+
+References: determinism (DESIGN.md: the same inputs give identical data) -- a cached piece
+must give the same bits as a fresh solve; physics -- at V = 0 the angles alpha and beta name
+no flow direction, so every case but the airspeed perturbation is the same condition.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from aero.cases import CaseSettings, FlightCondition, SolveCache, solve_condition
+from twing_sim.vehicle import load_vehicle
+
+FIELDS = ("inviscid_force_N", "inviscid_moment_Nm", "viscous_force_N", "viscous_moment_Nm",
+          "propeller_force_N", "propeller_moment_Nm", "propeller_rpm", "propeller_power_W")
+COARSE = CaseSettings(grid="coarse")
+
+
+@pytest.fixture(scope="module")
+def geometry():
+    return load_vehicle("twing").aero
+
+
+def test_cached_pieces_give_the_same_bits_as_fresh_solves(geometry):
+    conds = [FlightCondition(12.0, np.radians(20.0), np.radians(30.0), 0.6),
+             FlightCondition(12.0, np.radians(-20.0), np.radians(-30.0), 0.6),  # mirror rotor
+             FlightCondition(12.0, np.radians(20.0), np.radians(30.0), 0.6)]  # a repeat
+    cache = SolveCache()
+    shared = [solve_condition(geometry, c, COARSE, cache=cache) for c in conds]
+    assert cache.propellers.hits > 0 and len(cache.systems) == 2
+    for c, s in zip(conds, shared, strict=True):
+        fresh = solve_condition(geometry, c, COARSE)
+        for f in FIELDS:
+            np.testing.assert_array_equal(getattr(s, f), getattr(fresh, f), err_msg=f)
+
+
+def test_still_air_conditions_share_one_system(geometry):
+    cache = SolveCache()
+    a = solve_condition(geometry, FlightCondition(0.0, 0.0, 0.0, 0.8), COARSE, cache=cache)
+    b = solve_condition(geometry, FlightCondition(0.0, np.radians(45.0), np.radians(-60.0),
+                                                  0.8), COARSE, cache=cache)
+    assert len(cache.systems) == 1
+    v = a.case("V")
+    same = [k for k in range(len(a.case_names)) if k != v]
+    for f in ("viscous_force_N", "viscous_moment_Nm"):
+        np.testing.assert_array_equal(getattr(a, f)[same], getattr(b, f)[same])
+    # the airspeed step does point along alpha, beta: a climb along the thrust axis (a)
+    # and a step at 45 deg / -60 deg (b) load the vehicle differently
+    assert np.linalg.norm(a.viscous_force_N[v] - b.viscous_force_N[v]) > 0.1
+
+
+def test_cache_memory_is_bounded(geometry):
+    cache = SolveCache(max_bytes=1)  # room for nothing: each system is dropped after use
+    solve_condition(geometry, FlightCondition(5.0, 0.1, 0.0, 0.5), COARSE, cache=cache)
+    assert not cache.systems
