@@ -268,7 +268,9 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                   for p, sl in zip(props, slips, strict=True))
     v_air = -vel[0]
     speed = np.linalg.norm(v_air)
-    free_dir = v_air / speed if speed > 0.5 else np.zeros(3)
+    # the wake direction, rounded so that conditions with the same flow share a system
+    # (e.g. beta = +-90 deg at every alpha); the rounded value is the input either way
+    free_dir = np.round(v_air / speed, 12) + 0.0 if speed > 0.5 else np.zeros(3)
     key = (id(geometry), settings.grid, edges, tuple(free_dir.tolist()))
     mesh, system = cache.system(key, lambda: _panel_system(geometry, settings.grid, edges,
                                                            free_dir))

@@ -56,3 +56,19 @@ def test_cache_memory_is_bounded(geometry):
     cache = SolveCache(max_bytes=1)  # room for nothing: each system is dropped after use
     solve_condition(geometry, FlightCondition(5.0, 0.1, 0.0, 0.5), COARSE, cache=cache)
     assert not cache.systems
+
+
+def test_sideways_flow_shares_one_system_at_every_alpha(geometry):
+    """beta = 90 deg: the flow is along body +Y whatever alpha is (u = V cos a cos b,
+    w = V sin a cos b vanish), so only the beta perturbation (which turns the flow by
+    1 deg in the alpha plane) differs between alpha = 0 and alpha = 60 deg."""
+    cache = SolveCache()
+    a, b = (solve_condition(geometry, FlightCondition(9.0, np.radians(al), np.radians(90.0),
+                                                      0.5), COARSE, cache=cache)
+            for al in (0.0, 60.0))
+    assert len(cache.systems) == 1
+    k = a.case("beta")
+    same = [i for i in range(len(a.case_names)) if i != k]
+    np.testing.assert_allclose(a.viscous_force_N[same], b.viscous_force_N[same], rtol=0,
+                               atol=1e-9)
+    assert np.linalg.norm(a.viscous_force_N[k] - b.viscous_force_N[k]) > 0.01
