@@ -4,6 +4,8 @@ Modules, in the order of the paper: ``geometry`` (input types), ``airfoil`` (sec
 ``propeller`` / ``bem_kernel`` / ``vortex_ring`` (full-azimuth blade-element solution, Sec. II),
 ``slipstream`` (Eqs. 1-5, 8), ``mesh`` / ``panel`` (the vortex-ring panel method, Sec. III),
 ``viscous`` (Eq. 6), ``cases`` (fundamental and auxiliary load cases of a flight condition),
+``propeller_cache`` (propeller solutions shared through the rotor's axisymmetry and mirror),
+``vec`` (vector helpers),
 ``plotting`` / ``plotting_panel`` (the paper's figures).
 """
 

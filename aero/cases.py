@@ -33,6 +33,7 @@ from aero.mesh import Grid, Mesh, SlipstreamEdge, build_mesh
 from aero.panel import PanelSystem, rotated_normals
 from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
 from aero.slipstream import SlipstreamModel, development_factor, slipstream_velocity
+from aero.vec import cross
 from aero.viscous import body_parasite_drag, viscous_correction
 
 #: Auxiliary flow cases, their perturbation and its SI unit.
@@ -279,7 +280,7 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     blown = np.array([kinds.get(n) in (SurfaceKind.WING, SurfaceKind.FIN)
                       for n in mesh.surfaces])[mesh.strip_surface[mesh.strip]]
     pts = np.concatenate([mesh.control_point_m, system.bound_mid_m])  # (2P, 3)
-    onset = -(vel[:, None, :] + np.cross(rates[:, None, :], pts[None] - cg))
+    onset = -(vel[:, None, :] + cross(rates[:, None, :], pts[None] - cg))
     wet = np.flatnonzero(np.tile(blown, 2))  # the slipstream reaches these points only
     for p, sl in zip(props, slips, strict=True):
         onset[:, wet] += slipstream_velocity(  # Eq. 4, each flow case with its own profile
@@ -330,7 +331,7 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
         drag = body_parasite_drag(geometry.body, air, cond.density_kgpm3, cd_crossflow=0.0)
         fv = fv + drag
         body_c = np.array([geometry.body.nose_x_m - 0.5 * geometry.body.length_m, 0.0, 0.0])
-        mv = mv + np.cross(body_c - cg, drag)
+        mv = mv + cross(body_c - cg, drag)
     strips = {"steps": steps, "diff_shift": diff_shift, "controls": controls, "viscous": visc,
               "gamma": gamma,
               "onset_mid": mid_all, "inviscid_panel_force": f_inv, "slipstreams": slips,

@@ -29,6 +29,7 @@ import numpy as np
 import scipy.linalg
 
 from aero.mesh import Mesh
+from aero.vec import cross
 
 #: Vortex-core radius as a fraction of the smallest panel chord or span.
 CORE_FRACTION = 0.05
@@ -273,7 +274,7 @@ def rotated_normals(normal, hinge_axis, delta_rad) -> np.ndarray:
     """n' = n cos(delta) + (h x n) sin(delta): unit normals (..., 3) turned about their hinge
     axes by delta (...)."""
     d = np.asarray(delta_rad, dtype=float)[..., None]
-    return normal * np.cos(d) + np.cross(hinge_axis, normal) * np.sin(d)
+    return normal * np.cos(d) + cross(hinge_axis, normal) * np.sin(d)
 
 
 @dataclass(frozen=True, eq=False)
@@ -316,7 +317,7 @@ class PanelSystem:
         along = vec / np.linalg.norm(vec, axis=1, keepdims=True)
         u = mesh.normal - np.sum(mesh.normal * along, axis=1, keepdims=True) * along
         u /= np.linalg.norm(u, axis=1, keepdims=True)
-        w = np.cross(along, u)
+        w = cross(along, u)
         v_bound = projected_influence(np.ascontiguousarray(mid.T),
                                       np.ascontiguousarray(np.stack([u.T, w.T])), *packed)
         first = np.r_[True, mesh.strip[1:] != mesh.strip[:-1]]

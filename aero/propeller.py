@@ -33,6 +33,7 @@ from aero.slipstream import (
     development_factor,
     slipstream_from_disc,
 )
+from aero.vec import cross
 
 #: Sea-level standard density, kg/m^3, and dynamic viscosity, Pa s (ISA).
 RHO0_KGPM3 = 1.225
@@ -274,7 +275,7 @@ def solve(model: PropellerModel, velocity_body_mps, *, rpm=None, throttle=None,
     omega = out["omega"]
     e1 = model.frame[0]
     rel = np.asarray(prop.position_m, float) - np.asarray(cg_m, float)
-    v_centre = vel + np.cross(omg, rel)  # vehicle velocity through the air at the disc centre
+    v_centre = vel + cross(omg, rel)  # vehicle velocity through the air at the disc centre
     return PropellerSolution(
         model=model, rpm=omega * _RPM_PER_RADPS, thrust_N=out["thrust"],
         torque_Nm=out["torque"], power_W=out["torque"] * omega, force_body_N=out["force"],

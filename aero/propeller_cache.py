@@ -30,6 +30,7 @@ import numpy as np
 
 from aero.geometry import Propeller, Rotation
 from aero.propeller import RHO0_KGPM3, PropellerModel, PropellerSolution, solve
+from aero.vec import cross
 
 #: Decimals of the canonical inputs (m/s, rad/s, throttle, kg/m^3) that make a cache key.
 KEY_DECIMALS = 9
@@ -105,7 +106,7 @@ def mirror_partners(models) -> tuple:
 def _rotate(x: np.ndarray, e1: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
     """Rodrigues rotation of the rows of x (N, 3) about the unit e1 by angles (cos, sin)."""
     along = (x @ e1)[:, None] * e1
-    return (x - along) * cos[:, None] + np.cross(e1, x) * sin[:, None] + along
+    return (x - along) * cos[:, None] + cross(e1, x) * sin[:, None] + along
 
 
 def solve_shared(model: PropellerModel, velocity_body_mps, *, throttle, omega_body_radps,
@@ -123,7 +124,7 @@ def solve_shared(model: PropellerModel, velocity_body_mps, *, throttle, omega_bo
     rho = np.broadcast_to(np.asarray(density_kgpm3, dtype=float), (n,))
     cache = cache if cache is not None else PropellerCache()
     rel = np.asarray(model.propeller.position_m, float) - np.asarray(cg_m, float)
-    v_c = vel + np.cross(omg, rel)
+    v_c = vel + cross(omg, rel)
     own, own_rel = model, rel
     if mirror_of is not None:  # the partner's problem: v_c, omega mirrored (omega axial)
         model, v_c, omg = mirror_of, v_c * _MIRROR, -omg * _MIRROR
@@ -144,9 +145,9 @@ def solve_shared(model: PropellerModel, velocity_body_mps, *, throttle, omega_bo
         rows = np.array([k[1:] for k in todo])
         w = rows[:, 2:5] @ model.frame  # canonical omega and disc-centre velocity, body axes
         vc = rows[:, :1] * e1 + rows[:, 1:2] * e2
-        sol = solve(model, vc - np.cross(w, rel), throttle=rows[:, 5], omega_body_radps=w,
+        sol = solve(model, vc - cross(w, rel), throttle=rows[:, 5], omega_body_radps=w,
                     cg_m=cg_m, density_kgpm3=rows[:, 6])
-        hub = sol.moment_body_Nm - np.cross(rel, sol.force_body_N)
+        hub = sol.moment_body_Nm - cross(rel, sol.force_body_N)
         new = {k: (sol.force_body_N[j], hub[j], *(getattr(sol, s)[j] for s in _SCALARS))
                for j, k in enumerate(todo)}
         found.update(new)
@@ -158,6 +159,6 @@ def solve_shared(model: PropellerModel, velocity_body_mps, *, throttle, omega_bo
         force, hub = force * _MIRROR, -hub * _MIRROR
     scalars = {s: np.array([g[2 + j] for g in got]) for j, s in enumerate(_SCALARS)}
     return PropellerSolution(model=own, force_body_N=force,
-                             moment_body_Nm=hub + np.cross(own_rel, force),
+                             moment_body_Nm=hub + cross(own_rel, force),
                              axial_inflow_mps=axial, inplane_inflow_mps=inplane,
                              density_kgpm3=np.array(rho), **scalars)

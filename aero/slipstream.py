@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from aero.vec import cross
+
 #: Sanity range for the annulus area ratio K_v of Eq. 2 (contracted / disc annulus area).
 #: A working propeller with V_x >= 0 has 1/k_d <= K_v <= 1; K_v > 1 (expansion) is real for a
 #: windmilling disc (v_ia < 0). Finite positive values outside this range are clipped to it.
@@ -229,7 +231,7 @@ def slipstream_velocity(
     va = np.where(inside, va, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         w = np.where(inside & (r > 0.0), _f(rotation_sign) * vt / np.where(r > 0.0, r, 1.0), 0.0)
-    v = -va[..., None] * t + w[..., None] * np.cross(t, r_vec)
+    v = -va[..., None] * t + w[..., None] * cross(t, r_vec)
     return v if freestream is None else v + _f(freestream)
 
 

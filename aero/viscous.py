@@ -62,6 +62,7 @@ from aero.airfoil import (
 )
 from aero.geometry import Body
 from aero.mesh import Mesh
+from aero.vec import cross
 
 MU_AIR_PAS = 1.7894e-5  # sea-level ISA dynamic viscosity
 STILL_AIR_MPS = 1e-6  # strips slower than this get no correction
@@ -163,7 +164,7 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     moving = speed >= STILL_AIR_MPS
     inv_speed = np.where(moving, 1.0 / np.where(moving, speed, 1.0), 0.0)
     e_d = v * inv_speed[..., None]
-    e_l = np.cross(v, span) * inv_speed[..., None]
+    e_l = cross(v, span) * inv_speed[..., None]
     q = np.where(moving, 0.5 * rho * speed**2, 0.0)
     qa = q * (mesh.strip_chord_m * mesh.strip_width_m)[None]
     qa_safe = np.where(moving & (qa > 0), qa, 1.0)
