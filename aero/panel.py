@@ -176,15 +176,6 @@ def _leg_term(x0, x1, x2, px, py, pz, dx, dy, dz, core2):
 _BLOCK = 32  # points per block of the influence kernel (its buffers stay in cache)
 
 
-@nb.njit(cache=True, inline="always", fastmath=True)
-def _project(buf, row, n, c0, c1, c2, k, dirs, i0):
-    """buf[d, row, :n] = k (c . dirs[d, :, i0 + ii]) for every direction d."""
-    for d in range(dirs.shape[0]):
-        for ii in range(n):
-            buf[d, row, ii] = k[ii] * (c0[ii] * dirs[d, 0, i0 + ii] + c1[ii] * dirs[d, 1, i0 + ii]
-                                       + c2[ii] * dirs[d, 2, i0 + ii])
-
-
 @nb.njit(cache=True, parallel=True, fastmath=True)
 def projected_influence(points, dirs, seg, leg, idx, wgt):
     """(P, D, M): the velocity induced by each unit ring (+ its wake) at each of M points
@@ -192,8 +183,9 @@ def projected_influence(points, dirs, seg, leg, idx, wgt):
     ring-major, i.e. the transpose of the influence matrix per direction.
 
     Blocks of points: every unique segment and leg is evaluated once per point, vectorised
-    over the block (structure-of-arrays points), projected; then each ring's row is the
-    weighted sum of its six segment/leg rows (contiguous).
+    over the block (structure-of-arrays points) and projected in the same loop (one and two
+    directions have loops of their own, which the compiler vectorises); then each ring's row
+    is the weighted sum of its six segment/leg rows (contiguous).
     """
     n_dir, m = dirs.shape[0], points.shape[1]
     n_seg, n_leg, n_ring = seg[0].shape[0], leg[0].shape[0], idx.shape[0]
@@ -204,19 +196,50 @@ def projected_influence(points, dirs, seg, leg, idx, wgt):
         x0, x1, x2 = points[0, i0:i0 + n], points[1, i0:i0 + n], points[2, i0:i0 + n]
         buf = np.empty((n_dir, n_seg + n_leg + 1, _BLOCK))
         buf[:, n_seg + n_leg] = 0.0  # the slot of unused ring terms
-        c0, c1, c2, k = np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK)
-        for s in range(n_seg):
-            for ii in range(n):
-                c0[ii], c1[ii], c2[ii], k[ii] = _segment_term(
-                    x0[ii], x1[ii], x2[ii], seg[0][s], seg[1][s], seg[2][s], seg[3][s],
-                    seg[4][s], seg[5][s], seg[6][s])
-            _project(buf, s, n, c0, c1, c2, k, dirs, i0)
-        for s in range(n_leg):
-            for ii in range(n):
-                c0[ii], c1[ii], c2[ii], k[ii] = _leg_term(
-                    x0[ii], x1[ii], x2[ii], leg[0][s], leg[1][s], leg[2][s], leg[3][s],
-                    leg[4][s], leg[5][s], leg[6][s])
-            _project(buf, n_seg + s, n, c0, c1, c2, k, dirs, i0)
+        dl = np.empty((n_dir, 3, _BLOCK))  # this block's directions, contiguous
+        for d in range(n_dir):
+            for c in range(3):
+                for ii in range(n):
+                    dl[d, c, ii] = dirs[d, c, i0 + ii]
+        for s in range(n_seg + n_leg):
+            is_leg = s >= n_seg
+            t = s - n_seg if is_leg else s
+            tab = leg if is_leg else seg
+            p0, p1, p2, q0, q1, q2, q3 = tab[0][t], tab[1][t], tab[2][t], tab[3][t], \
+                tab[4][t], tab[5][t], tab[6][t]
+            if n_dir == 1:
+                for ii in range(n):
+                    if is_leg:
+                        c0, c1, c2, k = _leg_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
+                                                  q2, q3)
+                    else:
+                        c0, c1, c2, k = _segment_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0,
+                                                      q1, q2, q3)
+                    buf[0, s, ii] = k * (c0 * dl[0, 0, ii] + c1 * dl[0, 1, ii]
+                                         + c2 * dl[0, 2, ii])
+            elif n_dir == 2:
+                for ii in range(n):
+                    if is_leg:
+                        c0, c1, c2, k = _leg_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
+                                                  q2, q3)
+                    else:
+                        c0, c1, c2, k = _segment_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0,
+                                                      q1, q2, q3)
+                    buf[0, s, ii] = k * (c0 * dl[0, 0, ii] + c1 * dl[0, 1, ii]
+                                         + c2 * dl[0, 2, ii])
+                    buf[1, s, ii] = k * (c0 * dl[1, 0, ii] + c1 * dl[1, 1, ii]
+                                         + c2 * dl[1, 2, ii])
+            else:
+                for ii in range(n):
+                    if is_leg:
+                        c0, c1, c2, k = _leg_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
+                                                  q2, q3)
+                    else:
+                        c0, c1, c2, k = _segment_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0,
+                                                      q1, q2, q3)
+                    for d in range(n_dir):
+                        buf[d, s, ii] = k * (c0 * dl[d, 0, ii] + c1 * dl[d, 1, ii]
+                                             + c2 * dl[d, 2, ii])
         for d in range(n_dir):
             for j in range(n_ring):  # four segments and two legs (or the zero slot) a ring
                 w0, w1, w2, w3, w4, w5 = wgt[j, 0], wgt[j, 1], wgt[j, 2], wgt[j, 3], wgt[j, 4], \

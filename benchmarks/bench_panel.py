@@ -43,14 +43,17 @@ CONDITIONS = {"hover_crosswind": FlightCondition(6.096, np.radians(90.0), 0.0, 0
               "cruise": FlightCondition(30.0, np.radians(3.0), np.radians(2.0), 0.5)}
 
 
-def median_time(fn, repeat: int) -> float:
+def median_time(fn, repeat: int) -> tuple[float, float]:
+    """Median wall and process (CPU) seconds of ``fn`` after a warm-up; on a machine shared
+    with other work the CPU time is the better figure of one core's cost."""
     fn()
-    times = []
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def main(argv=None) -> int:
@@ -72,23 +75,27 @@ def main(argv=None) -> int:
                     for i, (m, partner) in enumerate(zip(models, mirror_partners(models),
                                                          strict=True))]
 
-        t_prop = median_time(props, args.repeat)
+        t_prop, c_prop = median_time(props, args.repeat)
         for grid in args.grids.split(","):
             st = CaseSettings(grid=grid)
             res = solve_condition(geom, cond, st, models)
-            t = median_time(lambda st=st, cond=cond: solve_condition(geom, cond, st, models),
-                            args.repeat)
+            t, c = median_time(lambda st=st, cond=cond: solve_condition(geom, cond, st, models),
+                               args.repeat)
             rows.append((cname, grid, res.n_panels, len(res.case_names), t * 1e3,
-                         (t - t_prop) * 1e3))
+                         (t - t_prop) * 1e3, c * 1e3, (c - c_prop) * 1e3))
             figures[f"{cname}_{grid}_ms_per_condition"] = round(t * 1e3, 2)
             figures[f"{cname}_{grid}_panel_only_ms"] = round((t - t_prop) * 1e3, 2)
+            figures[f"{cname}_{grid}_cpu_ms_per_condition"] = round(c * 1e3, 2)
+            figures[f"{cname}_{grid}_cpu_panel_only_ms"] = round((c - c_prop) * 1e3, 2)
             figures[f"{grid}_panels"] = res.n_panels
         figures[f"{cname}_propellers_ms"] = round(t_prop * 1e3, 2)
-    print("Panel method: all load cases of one flight condition (median wall time)")
+        figures[f"{cname}_propellers_cpu_ms"] = round(c_prop * 1e3, 2)
+    print("Panel method: all load cases of one flight condition (medians; wall, and CPU time "
+          "of this process)")
     print(f"  {'condition':<16} {'grid':<7} {'panels':>6} {'cases':>5} {'total ms':>9} "
-          f"{'w/o props ms':>12}")
-    for c, g, n, k, t, tp in rows:
-        print(f"  {c:<16} {g:<7} {n:>6d} {k:>5d} {t:>9.1f} {tp:>12.1f}")
+          f"{'w/o props ms':>12} {'cpu ms':>8} {'cpu w/o props':>13}")
+    for c, g, n, k, t, tp, ct, ctp in rows:
+        print(f"  {c:<16} {g:<7} {n:>6d} {k:>5d} {t:>9.1f} {tp:>12.1f} {ct:>8.1f} {ctp:>13.1f}")
     print("  targets: medium <= 25 ms per condition on one core; fine <= 1 s")
     print(json.dumps({"benchmark": "panel", "figures": figures, "peer": None}))
     return 0
