@@ -185,30 +185,36 @@ def reference_edges(geometry: AeroGeometry) -> tuple[SlipstreamEdge, ...]:
 class SolveCache:
     """What the conditions one worker solves can share; results never depend on it.
 
-    ``propellers``: power-matched solutions by canonical key (``aero.propeller_cache``).
-    ``systems``: meshes with their factorised panel systems by their exact inputs (grid,
-    slipstream edges, wake direction), the most recent ones up to ``max_bytes`` of matrices:
-    conditions with the same slipstream edges and freestream direction share one (every
-    alpha and beta at V = 0). One cache per geometry and settings; thread-safe.
+    ``propellers``: power-matched solutions by canonical key (``aero.propeller_cache``),
+    shared by all threads. ``systems``: meshes with their factorised panel systems by their
+    exact inputs (grid, slipstream edges, wake direction), the most recent ones up to
+    ``max_bytes`` of matrices: conditions with the same slipstream edges and freestream
+    direction share one (every alpha and beta at V = 0). Systems are kept per thread: a
+    multi-threaded OpenBLAS called from two threads on the same factors gave wrong solves in
+    testing. One cache per geometry and settings.
     """
 
     propellers: PropellerCache = field(default_factory=PropellerCache)
     max_bytes: int = 96 * 2**20
-    systems: dict = field(default_factory=dict, repr=False)
-    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    _local: threading.local = field(default_factory=threading.local, repr=False)
+
+    @property
+    def systems(self) -> dict:
+        """This thread's (mesh, PanelSystem) entries by key, oldest first."""
+        if not hasattr(self._local, "systems"):
+            self._local.systems = {}
+        return self._local.systems
 
     def system(self, key, build):
         """The (mesh, PanelSystem) stored under ``key``, else ``build()``'s, stored."""
-        with self._lock:
-            hit = self.systems.get(key)
+        systems = self.systems
+        hit = systems.get(key)
         if hit is not None:
             return hit
-        made = build()
+        made = systems[key] = build()
         size = lambda entry: entry[1].v_bound_t.nbytes + entry[1].lu[0].nbytes  # noqa: E731
-        with self._lock:
-            self.systems[key] = made
-            while sum(size(e) for e in self.systems.values()) > self.max_bytes:
-                self.systems.pop(next(iter(self.systems)))
+        while sum(size(e) for e in systems.values()) > self.max_bytes:
+            systems.pop(next(iter(systems)))
         return made
 
 

@@ -8,6 +8,8 @@ no flow direction, so every case but the airspeed perturbation is the same condi
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import pytest
 
@@ -72,3 +74,18 @@ def test_sideways_flow_shares_one_system_at_every_alpha(geometry):
     np.testing.assert_allclose(a.viscous_force_N[same], b.viscous_force_N[same], rtol=0,
                                atol=1e-9)
     assert np.linalg.norm(a.viscous_force_N[k] - b.viscous_force_N[k]) > 0.01
+
+
+def test_threads_sharing_a_cache_get_the_serial_results(geometry):
+    """A thread pool may share one SolveCache (systems stay per thread: a multi-threaded
+    BLAS solving on the same factors from two threads gave errors of ~10 N). Concurrent
+    BLAS calls may split their work differently, hence a last-bits tolerance."""
+    conds = [FlightCondition(0.0, np.radians(a), 0.0, t) for a in (-90.0, 0.0, 45.0)
+             for t in (0.35, 0.8)]
+    serial = [solve_condition(geometry, c, COARSE).viscous_force_N for c in conds]
+    cache = SolveCache()
+    with ThreadPoolExecutor(2) as pool:
+        threaded = list(pool.map(lambda c: solve_condition(geometry, c, COARSE,
+                                                           cache=cache).viscous_force_N, conds))
+    for a, b in zip(serial, threaded, strict=True):
+        np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-9)
