@@ -173,6 +173,20 @@ def _leg_term(x0, x1, x2, px, py, pz, dx, dy, dz, core2):
     return c0, c1, c2, k * (nr >= 1e-12)
 
 
+@nb.njit(cache=True, inline="always", fastmath=True)
+def _term(is_leg, x0, x1, x2, p0, p1, p2, q0, q1, q2, q3):
+    """``_leg_term`` or ``_segment_term`` at x for one table row."""
+    if is_leg:
+        return _leg_term(x0, x1, x2, p0, p1, p2, q0, q1, q2, q3)
+    return _segment_term(x0, x1, x2, p0, p1, p2, q0, q1, q2, q3)
+
+
+@nb.njit(cache=True, inline="always", fastmath=True)
+def _along(c0, c1, c2, dl, d, ii):
+    """c . (direction d of block point ii)."""
+    return c0 * dl[d, 0, ii] + c1 * dl[d, 1, ii] + c2 * dl[d, 2, ii]
+
+
 _BLOCK = 32  # points per block of the influence kernel (its buffers stay in cache)
 
 
@@ -207,39 +221,23 @@ def projected_influence(points, dirs, seg, leg, idx, wgt):
             tab = leg if is_leg else seg
             p0, p1, p2, q0, q1, q2, q3 = tab[0][t], tab[1][t], tab[2][t], tab[3][t], \
                 tab[4][t], tab[5][t], tab[6][t]
-            if n_dir == 1:
+            if n_dir == 1:  # one and two directions: loops the compiler vectorises
                 for ii in range(n):
-                    if is_leg:
-                        c0, c1, c2, k = _leg_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
-                                                  q2, q3)
-                    else:
-                        c0, c1, c2, k = _segment_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0,
-                                                      q1, q2, q3)
-                    buf[0, s, ii] = k * (c0 * dl[0, 0, ii] + c1 * dl[0, 1, ii]
-                                         + c2 * dl[0, 2, ii])
+                    c0, c1, c2, k = _term(is_leg, x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
+                                          q2, q3)
+                    buf[0, s, ii] = k * _along(c0, c1, c2, dl, 0, ii)
             elif n_dir == 2:
                 for ii in range(n):
-                    if is_leg:
-                        c0, c1, c2, k = _leg_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
-                                                  q2, q3)
-                    else:
-                        c0, c1, c2, k = _segment_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0,
-                                                      q1, q2, q3)
-                    buf[0, s, ii] = k * (c0 * dl[0, 0, ii] + c1 * dl[0, 1, ii]
-                                         + c2 * dl[0, 2, ii])
-                    buf[1, s, ii] = k * (c0 * dl[1, 0, ii] + c1 * dl[1, 1, ii]
-                                         + c2 * dl[1, 2, ii])
+                    c0, c1, c2, k = _term(is_leg, x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
+                                          q2, q3)
+                    buf[0, s, ii] = k * _along(c0, c1, c2, dl, 0, ii)
+                    buf[1, s, ii] = k * _along(c0, c1, c2, dl, 1, ii)
             else:
                 for ii in range(n):
-                    if is_leg:
-                        c0, c1, c2, k = _leg_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
-                                                  q2, q3)
-                    else:
-                        c0, c1, c2, k = _segment_term(x0[ii], x1[ii], x2[ii], p0, p1, p2, q0,
-                                                      q1, q2, q3)
+                    c0, c1, c2, k = _term(is_leg, x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
+                                          q2, q3)
                     for d in range(n_dir):
-                        buf[d, s, ii] = k * (c0 * dl[d, 0, ii] + c1 * dl[d, 1, ii]
-                                             + c2 * dl[d, 2, ii])
+                        buf[d, s, ii] = k * _along(c0, c1, c2, dl, d, ii)
         for d in range(n_dir):
             for j in range(n_ring):  # four segments and two legs (or the zero slot) a ring
                 w0, w1, w2, w3, w4, w5 = wgt[j, 0], wgt[j, 1], wgt[j, 2], wgt[j, 3], wgt[j, 4], \
