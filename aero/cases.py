@@ -195,7 +195,7 @@ class SolveCache:
     """
 
     propellers: PropellerCache = field(default_factory=PropellerCache)
-    max_bytes: int = 96 * 2**20
+    max_bytes: int = 192 * 2**20  # ~20 medium-grid systems (beta = +-90 deg recurs 35 apart)
     _local: threading.local = field(default_factory=threading.local, repr=False)
 
     @property
