@@ -251,13 +251,6 @@ def projected_influence(points, dirs, seg, leg, idx, wgt):
     return out
 
 
-def induced_velocity(points, table: SegmentTable) -> np.ndarray:
-    """(3, M, P): velocity components at each point induced by each unit ring (+ wake)."""
-    pts = np.ascontiguousarray(np.asarray(points, dtype=float).T)
-    dirs = np.ascontiguousarray(np.broadcast_to(np.eye(3)[:, :, None], (3, 3, pts.shape[1])))
-    return projected_influence(pts, dirs, *_packed(table)).transpose(1, 2, 0)
-
-
 def wake_directions(mesh: Mesh, freestream_dir) -> np.ndarray:
     """Unit wake direction of every panel's horseshoe legs (P, 3).
 
