@@ -21,6 +21,7 @@ not on the canard or the body (the paper's assumption 2).
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -29,8 +30,10 @@ import numpy as np
 from aero import propeller as P
 from aero.geometry import AeroGeometry, SurfaceKind
 from aero.mesh import Grid, Mesh, SlipstreamEdge, build_mesh
-from aero.panel import PanelSystem, deflected_normals
+from aero.panel import PanelSystem, rotated_normals
+from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
 from aero.slipstream import SlipstreamModel, development_factor, slipstream_velocity
+from aero.vec import cross
 from aero.viscous import body_parasite_drag, viscous_correction
 
 #: Auxiliary flow cases, their perturbation and its SI unit.
@@ -178,10 +181,82 @@ def reference_edges(geometry: AeroGeometry) -> tuple[SlipstreamEdge, ...]:
         development_factor(wing_distance(geometry, p), p.radius_m))) for p in geometry.propellers)
 
 
+@dataclass(eq=False)
+class SolveCache:
+    """What the conditions one worker solves can share; results never depend on it.
+
+    ``propellers``: power-matched solutions by canonical key (``aero.propeller_cache``),
+    shared by all threads. ``systems``: meshes with their factorised panel systems by their
+    exact inputs (grid, slipstream edges, wake direction), the most recent ones up to
+    ``max_bytes`` of matrices: conditions with the same slipstream edges and freestream
+    direction share one (every alpha and beta at V = 0). Systems are kept per thread: a
+    multi-threaded OpenBLAS called from two threads on the same factors gave wrong solves in
+    testing. One cache per geometry and settings.
+    """
+
+    propellers: PropellerCache = field(default_factory=PropellerCache)
+    max_bytes: int = 192 * 2**20  # ~20 medium-grid systems (beta = +-90 deg recurs 35 apart)
+    _local: threading.local = field(default_factory=threading.local, repr=False)
+
+    @property
+    def systems(self) -> dict:
+        """This thread's (mesh, PanelSystem) entries by key, oldest first."""
+        if not hasattr(self._local, "systems"):
+            self._local.systems = {}
+        return self._local.systems
+
+    def system(self, key, build):
+        """The (mesh, PanelSystem) stored under ``key``, else ``build()``'s, stored."""
+        systems = self.systems
+        hit = systems.get(key)
+        if hit is not None:
+            return hit
+        made = systems[key] = build()
+        size = lambda entry: entry[1].v_bound_t.nbytes + entry[1].lu[0].nbytes  # noqa: E731
+        while sum(size(e) for e in systems.values()) > self.max_bytes:
+            systems.pop(next(iter(systems)))
+        return made
+
+
+def _panel_system(geometry: AeroGeometry, grid: str, edges, free_dir) -> tuple:
+    """The mesh for the slipstream edges and its factorised system for the wake direction."""
+    mesh = build_mesh(geometry, Grid.parse(grid), edges, reference_edges(geometry))
+    return mesh, PanelSystem.build(mesh, free_dir)
+
+
+def _normal_wash(mesh: Mesh, onset_cp: np.ndarray, deflect: np.ndarray) -> np.ndarray:
+    """Right-hand sides -V_onset . n' (K, P) of the K cases: the flow cases' onsets
+    ``onset_cp`` (F, P, 3) on the mesh normals, then the control cases (rows F..K-1 of
+    ``deflect``, the fundamental onset) on their rotated normals (``aero.panel.deflected_normals``),
+    evaluated only where a case deflects a panel."""
+    n_flow = onset_cp.shape[0]
+    rhs = -np.einsum("kpc,pc->kp", onset_cp, mesh.normal)
+    delta = deflect[n_flow:] @ mesh.control_weight.T
+    out = np.concatenate([rhs, np.repeat(rhs[:1], delta.shape[0], axis=0)])
+    k, p = np.nonzero(delta)
+    n = rotated_normals(mesh.normal[p], mesh.hinge_axis[p], delta[k, p])
+    out[n_flow + k, p] = -np.sum(onset_cp[0, p] * n, axis=1)
+    return out
+
+
+def _moment_sum(arm: np.ndarray, force: np.ndarray) -> np.ndarray:
+    """sum_p arm_p x force_kp: (P, 3) arms and (K, P, 3) forces -> (K, 3)."""
+    fx, fy, fz = force[..., 0], force[..., 1], force[..., 2]
+    ax, ay, az = arm.T
+    return np.stack([fz @ ay - fy @ az, fx @ az - fz @ ax, fy @ ax - fx @ ay], axis=-1)
+
+
 def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                     settings: CaseSettings = CaseSettings(),
-                    models: tuple | None = None) -> ConditionResult:
-    """Every load case of one flight condition (see the module docstring)."""
+                    models: tuple | None = None,
+                    cache: SolveCache | None = None) -> ConditionResult:
+    """Every load case of one flight condition (see the module docstring).
+
+    The propellers are solved in their canonical azimuth frames (``aero.propeller_cache``),
+    a mirror-image pair as one rotor: flow cases with the same rotor problem share one
+    solution, and so do conditions given the same ``cache`` (``SolveCache``, which also
+    keeps the last factorised panel systems); results do not depend on it.
+    """
     t0 = time.perf_counter()
     props = geometry.propellers
     cg = np.asarray(geometry.cg_m, dtype=float)
@@ -189,27 +264,35 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                              for p in props)
     prop_y = np.array([p.position_m[1] for p in props])
     vel, rates, tau, steps, diff_shift = _flow_perturbations(cond, settings, len(props), prop_y)
-    sols = [P.solve(m, vel, throttle=tau[:, i], omega_body_radps=rates, cg_m=cg,
-                    density_kgpm3=cond.density_kgpm3) for i, m in enumerate(models)]
+    cache = cache if cache is not None else SolveCache()
+    sols = [solve_shared(m, vel, throttle=tau[:, i], omega_body_radps=rates, cg_m=cg,
+                         density_kgpm3=cond.density_kgpm3, cache=cache.propellers,
+                         mirror_of=partner)
+            for i, (m, partner) in enumerate(zip(models, mirror_partners(models), strict=True))]
     slips = [P.slipstream_at(s, wing_distance(geometry, p), settings.slipstream_model)
              for s, p in zip(sols, props, strict=True)]
     edges = tuple(SlipstreamEdge(p.position_m[1], p.position_m[2], float(sl.edge_radius_m[0]))
                   for p, sl in zip(props, slips, strict=True))
-    mesh = build_mesh(geometry, Grid.parse(settings.grid), edges, reference_edges(geometry))
     v_air = -vel[0]
     speed = np.linalg.norm(v_air)
-    system = PanelSystem.build(mesh, v_air / speed if speed > 0.5 else np.zeros(3))
+    # the wake direction, rounded so that conditions with the same flow share a system
+    # (e.g. beta = +-90 deg at every alpha); the rounded value is the input either way
+    free_dir = np.round(v_air / speed, 12) + 0.0 if speed > 0.5 else np.zeros(3)
+    key = (id(geometry), settings.grid, edges, tuple(free_dir.tolist()))
+    mesh, system = cache.system(key, lambda: _panel_system(geometry, settings.grid, edges,
+                                                           free_dir))
     # onset at control points and bound midpoints for the 9 flow cases
     kinds = {s.name: s.kind for s in geometry.surfaces}
     blown = np.array([kinds.get(n) in (SurfaceKind.WING, SurfaceKind.FIN)
                       for n in mesh.surfaces])[mesh.strip_surface[mesh.strip]]
     pts = np.concatenate([mesh.control_point_m, system.bound_mid_m])  # (2P, 3)
-    onset = -(vel[:, None, :] + np.cross(rates[:, None, :], pts[None] - cg))
+    onset = -(vel[:, None, :] + cross(rates[:, None, :], pts[None] - cg))
+    wet = np.flatnonzero(np.tile(blown, 2))  # the slipstream reaches these points only
     for p, sl in zip(props, slips, strict=True):
-        induced = slipstream_velocity(  # Eq. 4, each flow case with its own profile
-            pts[None], np.asarray(p.position_m), np.asarray(p.axis), sl.r_prime_m[:, None, :],
-            sl.v_ia_prime[:, None, :], sl.v_it_prime[:, None, :], p.rotation.sign)
-        onset += induced * np.tile(blown, 2)[None, :, None]
+        onset[:, wet] += slipstream_velocity(  # Eq. 4, each flow case with its own profile
+            pts[wet][None], np.asarray(p.position_m), np.asarray(p.axis),
+            sl.r_prime_m[:, None, :], sl.v_ia_prime[:, None, :], sl.v_it_prime[:, None, :],
+            p.rotation.sign)
     n_p = mesh.n_panels
     onset_cp, onset_mid = onset[:, :n_p], onset[:, n_p:]
     # control cases: fundamental onset, deflected normals
@@ -233,10 +316,9 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     deflect = np.array(deflect)
     k_flow = 9
     n_cases = len(names)
-    cp_all = np.concatenate([onset_cp, np.repeat(onset_cp[:1], n_cases - k_flow, 0)])
-    mid_all = np.concatenate([onset_mid, np.repeat(onset_mid[:1], n_cases - k_flow, 0)])
-    normals = np.stack([deflected_normals(mesh, d) for d in deflect])
-    gamma = system.circulation(cp_all, normals)
+    mid_all = np.concatenate([onset_mid, np.broadcast_to(onset_mid[:1], (n_cases - k_flow,
+                                                                         *onset_mid.shape[1:]))])
+    gamma = system.solve(_normal_wash(mesh, onset_cp, deflect))
     f_inv = system.bound_loads(gamma, mid_all, cond.density_kgpm3)
     visc = viscous_correction(mesh, f_inv, mid_all, deflect, cond.density_kgpm3)
     arm = system.bound_mid_m - cg
@@ -245,9 +327,9 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     prop_f_all = np.concatenate([prop_f, np.repeat(prop_f[:1], n_cases - k_flow, 0)])
     prop_m_all = np.concatenate([prop_m, np.repeat(prop_m[:1], n_cases - k_flow, 0)])
     fi = f_inv.sum(1) + prop_f_all
-    mi = np.cross(arm[None], f_inv).sum(1) + prop_m_all
+    mi = _moment_sum(arm, f_inv) + prop_m_all
     fv = visc.panel_force_N.sum(1) + prop_f_all
-    mv = np.cross(arm[None], visc.panel_force_N).sum(1) + prop_m_all
+    mv = _moment_sum(arm, visc.panel_force_N) + prop_m_all
     if geometry.body is not None:
         air = np.concatenate([-vel, np.repeat(-vel[:1], n_cases - k_flow, 0)])
         # frontal (axial) drag only: the cruciform plates already carry the cross-flow drag
@@ -255,7 +337,7 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
         drag = body_parasite_drag(geometry.body, air, cond.density_kgpm3, cd_crossflow=0.0)
         fv = fv + drag
         body_c = np.array([geometry.body.nose_x_m - 0.5 * geometry.body.length_m, 0.0, 0.0])
-        mv = mv + np.cross(body_c - cg, drag)
+        mv = mv + cross(body_c - cg, drag)
     strips = {"steps": steps, "diff_shift": diff_shift, "controls": controls, "viscous": visc,
               "gamma": gamma,
               "onset_mid": mid_all, "inviscid_panel_force": f_inv, "slipstreams": slips,

@@ -62,6 +62,7 @@ from aero.airfoil import (
 )
 from aero.geometry import Body
 from aero.mesh import Mesh
+from aero.vec import cross
 
 MU_AIR_PAS = 1.7894e-5  # sea-level ISA dynamic viscosity
 STILL_AIR_MPS = 1e-6  # strips slower than this get no correction
@@ -106,13 +107,21 @@ def _section_data(name: str):
 
 
 def _strip_matrix(mesh: Mesh):
-    """Sparse (S, P) 0/1 matrix summing panel values into their strips."""
+    """How to sum panel values into their strips: the first panel of each strip when the
+    strips' panels are contiguous and in strip order (as ``aero.mesh`` builds them), else a
+    sparse (S, P) 0/1 matrix."""
+    strip = mesh.strip
+    starts = np.flatnonzero(np.r_[True, strip[1:] != strip[:-1]])
+    if 0 < starts.size == mesh.n_strips and np.array_equal(strip[starts], np.arange(mesh.n_strips)):
+        return starts
     p, s = mesh.n_panels, mesh.n_strips
-    return scipy.sparse.csr_matrix((np.ones(p), (mesh.strip, np.arange(p))), shape=(s, p))
+    return scipy.sparse.csr_matrix((np.ones(p), (strip, np.arange(p))), shape=(s, p))
 
 
 def _strip_sum(mat, x: np.ndarray) -> np.ndarray:
     """(K, P, ...) -> (K, S, ...) sums over each strip's panels."""
+    if isinstance(mat, np.ndarray):
+        return np.add.reduceat(x, mat, axis=1)
     k, p = x.shape[:2]
     flat = np.moveaxis(x, 1, 0).reshape(p, -1)
     out = np.asarray(mat @ flat).reshape((mat.shape[0], k) + x.shape[2:])
@@ -155,7 +164,7 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     moving = speed >= STILL_AIR_MPS
     inv_speed = np.where(moving, 1.0 / np.where(moving, speed, 1.0), 0.0)
     e_d = v * inv_speed[..., None]
-    e_l = np.cross(v, span) * inv_speed[..., None]
+    e_l = cross(v, span) * inv_speed[..., None]
     q = np.where(moving, 0.5 * rho * speed**2, 0.0)
     qa = q * (mesh.strip_chord_m * mesh.strip_width_m)[None]
     qa_safe = np.where(moving & (qa > 0), qa, 1.0)
