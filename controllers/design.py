@@ -198,7 +198,7 @@ def design_hover_schedule(model: PlantModel, vehicle, winds_mps=(0.0, 2.0, 4.0, 
 
 def design_flight_schedule(model: PlantModel, vehicle,
                            airspeeds_mps=(0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.5, 15.0, 17.5,
-                                          20.0, 22.5, 25.0, 27.5, 30.0, 32.5),
+                                          20.0, 22.5, 25.0, 27.5, 30.0),
                            weights: FlightWeights = FlightWeights(),
                            altitude_m: float = 30.0) -> Schedule:
     """Level-flight designs (heading 0) along the airspeeds, hover (V = 0) included: the

@@ -1,6 +1,6 @@
 """Design the controllers from the plant's trim + linearisation and document what they reach.
 
-For the hover schedule (crosswinds 0..8 m/s) and the flight schedule (0..32.5 m/s level
+For the hover schedule (crosswinds 0..8 m/s) and the flight schedule (0..30 m/s level
 flight): the trim, the slowest closed-loop pole, the least damping ratio and, per virtual
 input, the loop-at-the-input gain and phase margins (that loop broken, the others closed).
 Writes ``docs/controllers.md`` (atomically) and prints the same tables.
