@@ -21,10 +21,11 @@ from twing_sim.envs.transition import TransitionEnv
 
 TASKS = {"hover": HoverEnv, "transition": TransitionEnv}
 #: from this many sub-envs on, with at least PARALLEL_MIN_THREADS numba threads, the batch is
-#: split over the threads; on 2 threads of a shared 2-core machine the split measured 5x
-#: slower than one thread (7.8 vs 1.6 ms per step of 256), so fewer threads stay serial
+#: split over the threads: 256 sub-envs on the 2 threads of an otherwise idle 2-core machine
+#: step at 283k env-steps/s, against 173k on one (on cores that other work keeps busy the
+#: split can be slower than serial: pass ``parallel=False`` there)
 PARALLEL_MIN_ENVS = 64
-PARALLEL_MIN_THREADS = 4
+PARALLEL_MIN_THREADS = 2
 
 
 def _parallel(num_envs: int) -> bool:
