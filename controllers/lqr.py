@@ -19,7 +19,7 @@ import numba as nb
 import numpy as np
 
 from controllers.design import Schedule
-from controllers.mixer import Mixer
+from controllers.mixer import Mixer, mix_kernel
 from twing_sim.simulator import compiled_entry
 
 __all__ = ["ScheduledLqr"]
@@ -48,34 +48,6 @@ def path_error(x, x_ref, psi, out):
     out[6], out[7], out[8] = f * i, f * j, f * k
     for m in range(3):
         out[9 + m] = x[10 + m] - x_ref[10 + m]
-
-
-@nb.njit(cache=True)
-def mix_kernel(v, matrix, inverse, lower, upper, port, stbd, inputs, applied):
-    """``Mixer.mix`` compiled: per-actuator ``inputs`` and the ``applied`` virtual inputs;
-    returns True when any virtual input was limited."""
-    nu = matrix.shape[0]
-    for r in range(nu):
-        acc = 0.0
-        for c in range(6):
-            acc += matrix[r, c] * v[c]
-        inputs[r] = acc
-    span = upper[stbd] - lower[stbd]
-    diff = min(max(inputs[stbd] - inputs[port], -span), span)
-    mean = 0.5 * (inputs[port] + inputs[stbd])
-    mean = min(max(mean, lower[port] + 0.5 * abs(diff)), upper[port] - 0.5 * abs(diff))
-    inputs[port], inputs[stbd] = mean - 0.5 * diff, mean + 0.5 * diff
-    for r in range(nu):
-        inputs[r] = min(max(inputs[r], lower[r]), upper[r])
-    limited = False
-    for r in range(6):
-        acc = 0.0
-        for c in range(nu):
-            acc += inverse[r, c] * inputs[c]
-        applied[r] = acc
-        if abs(acc - v[r]) > 1e-9:
-            limited = True
-    return limited
 
 
 @nb.njit(cache=True)
@@ -188,8 +160,3 @@ class ScheduledLqr:
             self._kernel = compiled_entry(law_kernel, args)
         self.limited = self._kernel(*args)
         return self._inputs.copy()
-
-
-def heading_of(psi_rad: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    return math.atan2(math.sin(psi_rad), math.cos(psi_rad))

@@ -22,9 +22,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
-__all__ = ["VIRTUAL_INPUTS", "Mixer", "MixResult"]
+__all__ = ["VIRTUAL_INPUTS", "Mixer", "MixResult", "mix_kernel"]
 
 VIRTUAL_INPUTS = ("throttle_mean", "throttle_diff", "elevon_sym", "elevon_diff", "rudder_sym",
                   "rudder_diff")
@@ -76,16 +77,38 @@ class Mixer:
         return np.linalg.solve(self.matrix, np.asarray(inputs, dtype=float))
 
     def mix(self, virtual) -> MixResult:
-        v = np.asarray(virtual, dtype=float)
-        u = self.matrix @ v
-        p, s = self.throttle_ports
-        lo, hi = self.lower, self.upper
-        # throttle: keep the difference, move the mean into range
-        diff = float(np.clip(u[s] - u[p], -(hi[s] - lo[s]), hi[s] - lo[s]))
-        mean = 0.5 * (u[p] + u[s])
-        mean = float(np.clip(mean, lo[p] + 0.5 * abs(diff), hi[p] - 0.5 * abs(diff)))
-        u[p], u[s] = mean - 0.5 * diff, mean + 0.5 * diff
-        clipped = np.clip(u, lo, hi)
-        applied = self.to_virtual(clipped)
-        saturated = np.abs(applied - v) > 1e-9
-        return MixResult(clipped, applied, saturated)
+        """The virtual inputs -> per-actuator commands with the saturation handling of the
+        module docstring (``mix_kernel``, which the compiled control law calls too)."""
+        v = np.ascontiguousarray(virtual, dtype=np.float64)
+        inputs, applied = np.empty(self.matrix.shape[0]), np.empty(6)
+        mix_kernel(v, self.matrix, np.linalg.inv(self.matrix), self.lower, self.upper,
+                   self.throttle_ports[0], self.throttle_ports[1], inputs, applied)
+        return MixResult(inputs, applied, np.abs(applied - v) > 1e-9)
+
+
+@nb.njit(cache=True)
+def mix_kernel(v, matrix, inverse, lower, upper, port, stbd, inputs, applied):
+    """``Mixer.mix`` compiled: per-actuator ``inputs`` and the ``applied`` virtual inputs;
+    returns True when any virtual input was limited."""
+    nu = matrix.shape[0]
+    for r in range(nu):
+        acc = 0.0
+        for c in range(6):
+            acc += matrix[r, c] * v[c]
+        inputs[r] = acc
+    span = upper[stbd] - lower[stbd]
+    diff = min(max(inputs[stbd] - inputs[port], -span), span)
+    mean = 0.5 * (inputs[port] + inputs[stbd])
+    mean = min(max(mean, lower[port] + 0.5 * abs(diff)), upper[port] - 0.5 * abs(diff))
+    inputs[port], inputs[stbd] = mean - 0.5 * diff, mean + 0.5 * diff
+    for r in range(nu):
+        inputs[r] = min(max(inputs[r], lower[r]), upper[r])
+    limited = False
+    for r in range(6):
+        acc = 0.0
+        for c in range(nu):
+            acc += inverse[r, c] * inputs[c]
+        applied[r] = acc
+        if abs(acc - v[r]) > 1e-9:
+            limited = True
+    return limited

@@ -190,7 +190,7 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
                                       np.broadcast_to(cmd.surfaces_rad, (model.n_surf,))]))
         try:
             sim.step_arrays(cmd.throttle, cmd.surfaces_rad, k)
-            state = _live_state(sim, t + dt_c)
+            state = sim.state()
         except SimulationDiverged as exc:
             diverged = str(exc)
             break
@@ -207,13 +207,6 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
     metrics = evaluate(record, sc.metrics)
     return ScenarioResult(sc, all(m.passed for m in metrics.values()), metrics, seconds,
                           len(rows) * dt_c, setup_seconds, record, sim, cpu_seconds)
-
-
-def _live_state(sim: Simulator, t_s: float) -> State:
-    """The single vehicle's State from the simulator's live arrays (copied)."""
-    x = sim.state_array[0]
-    return State(t_s, x[0:3].copy(), x[3:6].copy(), x[6:10].copy(), x[10:13].copy(),
-                 sim.rpm_array[0].copy(), sim.deflection_array[0].copy())
 
 
 def controller_limits(model: PlantModel) -> tuple[np.ndarray, np.ndarray]:
