@@ -277,8 +277,8 @@ def _add_aero_group(commands) -> None:
     aero = commands.add_parser(
         "aero", help="the embedded aero solver (propellers, panel method, ...)",
         description="The embedded aero solver: propeller blade-element solutions, the "
-                    "vortex-ring panel method (solve, polar, mesh) and, in later versions, "
-                    "the aero database.")
+                    "vortex-ring panel method (solve, polar, mesh) and the aero database "
+                    "(build, info, plot).")
     sub = aero.add_subparsers(dest="aero_command", metavar="AERO_COMMAND", required=True)
     for register in AERO_COMMANDS:
         register(sub)
