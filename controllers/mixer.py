@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-__all__ = ["VIRTUAL_INPUTS", "Mixer", "MixResult", "mix_kernel"]
+__all__ = ["VIRTUAL_INPUTS", "Mixer", "MixResult", "actuator_limits", "mix_kernel"]
 
 VIRTUAL_INPUTS = ("throttle_mean", "throttle_diff", "elevon_sym", "elevon_diff", "rudder_sym",
                   "rudder_diff")
@@ -41,6 +41,13 @@ class MixResult:
     saturated: np.ndarray  # (6,) bool
 
 
+def actuator_limits(model) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) of the per-actuator inputs: throttles 0..1, then the surface limits."""
+    o = model.n_prop
+    return (np.concatenate([np.zeros(o), model.surface_limits_rad[:, 0]]),
+            np.concatenate([np.ones(o), model.surface_limits_rad[:, 1]]))
+
+
 @dataclass(frozen=True, eq=False)
 class Mixer:
     """``matrix`` (n_u x 6): per-actuator inputs = matrix @ virtual inputs."""
@@ -53,24 +60,18 @@ class Mixer:
     @classmethod
     def from_model(cls, model) -> Mixer:
         """From a ``twing_sim.trim.PlantModel`` (a twin with two elevons and two rudders)."""
-        names = model.surface_names
-        o = model.n_prop
+        from twing_sim.trim import inputs_from_combinations
+
         port = [i for i, p in enumerate(model.propeller_names) if "port" in p]
         stbd = [i for i, p in enumerate(model.propeller_names) if "port" not in p]
         if len(port) != 1 or len(stbd) != 1:
             raise ValueError(f"mixer: expected one port and one starboard propeller, got "
                              f"{model.propeller_names}")
-        m = np.zeros((o + model.n_surf, 6))
-        m[port[0], 0], m[port[0], 1] = 1.0, -0.5
-        m[stbd[0], 0], m[stbd[0], 1] = 1.0, 0.5
-        for col, (p_name, s_name) in ((2, ("elevon_port", "elevon_starboard")),
-                                      (4, ("rudder_port", "rudder_starboard"))):
-            ip, is_ = o + names.index(p_name), o + names.index(s_name)
-            m[ip, col], m[ip, col + 1] = 1.0, -0.5
-            m[is_, col], m[is_, col + 1] = 1.0, 0.5
-        lower = np.concatenate([np.zeros(o), model.surface_limits_rad[:, 0]])
-        upper = np.concatenate([np.ones(o), model.surface_limits_rad[:, 1]])
-        return cls(m, lower, upper, (port[0], stbd[0]))
+        # column j: the actuators of unit virtual input j, by the trim's own definition of the
+        # combinations (one convention for trim, design and mixing)
+        m = inputs_from_combinations(model, *np.eye(6)).T
+        lower, upper = actuator_limits(model)
+        return cls(np.ascontiguousarray(m), lower, upper, (port[0], stbd[0]))
 
     def to_virtual(self, inputs) -> np.ndarray:
         """Per-actuator inputs -> the six virtual inputs (exact: the matrix is square)."""

@@ -53,8 +53,8 @@ class MetricResult:
                 "passed": self.passed}
 
 
-def _tilt(q: np.ndarray) -> np.ndarray:
-    """Angle of body X from the vertical (rad)."""
+def tilt_from_vertical_rad(q: np.ndarray) -> np.ndarray:
+    """Angle of body X from the vertical (rad) of quaternions q (..., 4) (body -> NED)."""
     w, x, y, z = q.T
     up = -2.0 * (x * z - w * y)
     return np.arccos(np.clip(up, -1.0, 1.0))
@@ -92,13 +92,13 @@ def altitude_excursion(r, m):
 
 def tilt_error(r, m):
     """|mean tilt from vertical - the trim tilt of the scenario's steady wind|, deg."""
-    tilt = _tilt(r.quat_body_to_ned_wxyz)[r.window(m.after_s, m.before_s)]
+    tilt = tilt_from_vertical_rad(r.quat_body_to_ned_wxyz)[r.window(m.after_s, m.before_s)]
     return (math.degrees(abs(float(np.mean(tilt)) - r.trim_tilt_rad)) if len(tilt)
             else math.nan), "deg"
 
 
 def max_tilt(r, m):
-    tilt = _tilt(r.quat_body_to_ned_wxyz)[r.window(m.after_s, m.before_s)]
+    tilt = tilt_from_vertical_rad(r.quat_body_to_ned_wxyz)[r.window(m.after_s, m.before_s)]
     return (math.degrees(float(np.max(tilt))) if len(tilt) else math.nan), "deg"
 
 
@@ -107,7 +107,7 @@ def max_tilt_before_touchdown(r, m):
     end = len(r.t_s) if r.touchdown_index is None else r.touchdown_index + 1
     w = r.window(m.after_s, m.before_s)
     w[end:] = False
-    tilt = _tilt(r.quat_body_to_ned_wxyz)[w]
+    tilt = tilt_from_vertical_rad(r.quat_body_to_ned_wxyz)[w]
     return (math.degrees(float(np.max(tilt))) if len(tilt) else math.nan), "deg"
 
 

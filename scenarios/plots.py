@@ -6,12 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from scenarios.metrics import tilt_from_vertical_rad
+
 __all__ = ["write_plots"]
-
-
-def _tilt_deg(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q.T
-    return np.degrees(np.arccos(np.clip(-2.0 * (x * z - w * y), -1.0, 1.0)))
 
 
 def _save(fig, path: Path) -> Path:
@@ -54,7 +51,8 @@ def write_plots(result, folder) -> list[Path]:
     plt.close(fig)
 
     fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
-    ax[0].plot(t, _tilt_deg(r.quat_body_to_ned_wxyz), label="body X from vertical")
+    ax[0].plot(t, np.degrees(tilt_from_vertical_rad(r.quat_body_to_ned_wxyz)),
+               label="body X from vertical")
     ax[0].axhline(np.degrees(r.trim_tilt_rad), ls="--", lw=0.8, color="k",
                   label="hover trim tilt")
     ax[0].set_ylabel("deg")

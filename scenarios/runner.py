@@ -24,6 +24,7 @@ import numpy as np
 
 from controllers.flight import CruiseController, FlightReference, TransitionController
 from controllers.hover import HoverController, HoverReference
+from controllers.mixer import actuator_limits
 from scenarios.metrics import MetricResult, RunRecord, evaluate
 from scenarios.spec import Scenario, load_scenario
 from twing_sim.actuators import FAULT_FLOATING, FAULT_STUCK
@@ -160,7 +161,7 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
     est_pos = np.array(state.position_ned_m)
     dropouts = [f for f in sc.faults if f.kind == "sensor-dropout"]
     landing_start = math.inf if sc.landing_start_s is None else sc.landing_start_s
-    lo, hi = controller_limits(model)
+    lo, hi = actuator_limits(model)
     live_every = max(1, round(live_every_s / dt_c))
     idle = Commands()
     for i in range(n_updates):
@@ -182,7 +183,7 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
             cmd = _apply_faults(sc, sim, t, cmd)
             _notify(sc, sim, controller, t)
         if touchdown is None and landing_start <= t \
-                and _lowest_foot_height(x, feet, ground_z) <= 0.01:
+                and _lowest_foot_heights(x[None], feet, ground_z)[0] <= 0.01:
             touchdown = i
         if touchdown is not None:
             cmd = idle
@@ -207,12 +208,6 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
     metrics = evaluate(record, sc.metrics)
     return ScenarioResult(sc, all(m.passed for m in metrics.values()), metrics, seconds,
                           len(rows) * dt_c, setup_seconds, record, sim, cpu_seconds)
-
-
-def controller_limits(model: PlantModel) -> tuple[np.ndarray, np.ndarray]:
-    lim = model.surface_limits_rad
-    return (np.concatenate([np.zeros(model.n_prop), lim[:, 0]]),
-            np.concatenate([np.ones(model.n_prop), lim[:, 1]]))
 
 
 def _estimate_position(dropouts, t: float, dt_c: float, state: State,
@@ -256,10 +251,10 @@ def _ref_position(ref) -> np.ndarray:
     return np.array([np.nan, np.nan, ref.down_m]) if pos is None else np.asarray(pos, float)
 
 
-def _lowest_foot_height(x: np.ndarray, feet: np.ndarray, ground_z: float) -> float:
-    r = quat_to_matrix(x[6:10])
-    z = x[2] + feet @ r[2]
-    return float(ground_z - np.max(z))
+def _lowest_foot_heights(x: np.ndarray, feet: np.ndarray, ground_z: float) -> np.ndarray:
+    """Height (m) of the lowest foot above the ground for states x (k, 13)."""
+    r = quat_to_matrix(x[:, 6:10])
+    return ground_z - np.max(x[:, 2:3] + np.einsum("fj,nj->nf", feet, r[:, 2, :]), axis=1)
 
 
 def _record(sim, sc, rows, refs, ref_speed_heading, inputs, lo, hi, trim_tilt, diverged,
@@ -271,10 +266,8 @@ def _record(sim, sc, rows, refs, ref_speed_heading, inputs, lo, hi, trim_tilt, d
     idx = np.clip(np.arange(n) * k, 0, max(len(wind) - 1, 0))
     w = wind[idx] if len(wind) else np.zeros((n, 3))
     u = np.array(inputs).reshape(-1, model.n_prop + model.n_surf)[:n]
-    r = quat_to_matrix(x[:, 6:10]) if n else np.zeros((0, 3, 3))
-    heights = sim.ground.ground_z_ned_m - np.max(
-        x[:, 2:3] + np.einsum("fj,nj->nf", sim.ground.foot_position_body_m, r[:, 2, :]), axis=1) \
-        if n else np.zeros(0)
+    heights = _lowest_foot_heights(x, sim.ground.foot_position_body_m,
+                                   sim.ground.ground_z_ned_m) if n else np.zeros(0)
     return RunRecord(t_s=np.arange(n) * k * sc.dt_s, position_ned_m=x[:, 0:3],
                      velocity_ned_mps=x[:, 3:6], quat_body_to_ned_wxyz=x[:, 6:10],
                      omega_body_radps=x[:, 10:13],
