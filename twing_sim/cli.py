@@ -37,6 +37,11 @@ class CliError(Exception):
     """Bad input found by a command: printed as one line on stderr, exit code 2."""
 
 
+def log_line(message: str) -> None:
+    """One progress/log line on stderr (stdout is for results), ``twing-sim: ...``."""
+    print(f"twing-sim: {message}", file=sys.stderr, flush=True)
+
+
 # --------------------------------------------------------------------------- argument types
 def float_list(text: str) -> tuple[float, ...]:
     """A number or a comma-separated list of finite numbers (``6.096`` or ``0,5,10``)."""

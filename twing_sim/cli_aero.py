@@ -37,13 +37,12 @@ from aero.slipstream import (
     validity_ratio,
 )
 from twing_sim.cli import CliError
+from twing_sim.cli import log_line as _log
 
 _SLIPSTREAM_MODELS = {"blade-element": SlipstreamModel.BLADE_ELEMENT,
                       "glauert": SlipstreamModel.GLAUERT}
 
 
-def _log(message: str) -> None:
-    print(f"twing-sim: {message}", file=sys.stderr, flush=True)
 
 
 # --------------------------------------------------------------------------- JSON helpers

@@ -23,10 +23,7 @@ import time
 from pathlib import Path
 
 from twing_sim.cli import CliError
-
-
-def _log(message: str) -> None:
-    print(f"twing-sim: {message}", file=sys.stderr, flush=True)
+from twing_sim.cli import log_line as _log
 
 
 @contextlib.contextmanager

@@ -10,15 +10,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 from twing_sim.cli import CliError
+from twing_sim.cli import log_line as _log
 from twing_sim.cli_aero import to_json_value
-
-
-def _log(message: str) -> None:
-    print(f"twing-sim: {message}", file=sys.stderr, flush=True)
 
 
 def run_list(args: argparse.Namespace) -> int:

@@ -40,6 +40,7 @@ from aero.geometry import AeroGeometry, SurfaceKind
 from aero.mesh import Grid, Mesh, SlipstreamEdge, build_mesh
 from aero.slipstream import SlipstreamModel
 from twing_sim.cli import CliError
+from twing_sim.cli import log_line as _log
 from twing_sim.cli_aero import to_json_value
 from twing_sim.vehicle import load_vehicle
 
@@ -49,8 +50,6 @@ _DERIV_UNITS = {"m/s": ("N/(m/s)", "N m/(m/s)"), "rad": ("N/rad", "N m/rad"),
 _MAX_POLAR_POINTS = 721
 
 
-def _log(message: str) -> None:
-    print(f"twing-sim: {message}", file=sys.stderr, flush=True)
 
 
 def _emit(doc: dict | None, text: str | None) -> None:

@@ -10,17 +10,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 
 import numpy as np
 
 from twing_sim.cli import CliError
+from twing_sim.cli import log_line as _log
 from twing_sim.cli_aero import to_json_value
-
-
-def _log(message: str) -> None:
-    print(f"twing-sim: {message}", file=sys.stderr, flush=True)
 
 
 def _model_and_trim(args: argparse.Namespace):
