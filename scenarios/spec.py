@@ -176,9 +176,10 @@ def scenario_path(name_or_path: str | Path) -> Path:
 
 
 def _vec(t: Table, key: str, default=None) -> tuple[float, float, float] | None:
+    """The 3-vector at ``key``; ``default`` (None: the key is optional) when absent."""
     if default is None and not t.has(key):
         return None
-    return tuple(t.vector(key, default if default is not None else None))
+    return tuple(t.vector(key, default))
 
 
 def _initial(t: Table) -> InitialSpec:
