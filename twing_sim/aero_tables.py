@@ -45,6 +45,8 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from twing_sim.simd import WIDTH, weighted_rows8
+
 __all__ = ["FORMAT", "FORMAT_VERSION", "RATE_CASES", "AeroLoads", "AeroTables",
            "flight_condition", "lookup_kernel", "lookup_kernel_into",
            "lookup_kernel_parallel_into", "velocity_from_flight_condition"]
@@ -56,9 +58,10 @@ REGIMES = ("low", "high")
 # Channel layout of the packed node array, per grid node (all float64, contiguous): [0:6] base
 # force xyz, moment xyz; [6:30] rate case k at 6 + 6k (force xyz, moment xyz); [30:30+np] rpm,
 # [30+np:30+2np] power; then control c, deflection j at 30 + 2np + 6 (c nd + j). The parts
-# every lookup reads lead, and both bracketing deflections of a control are adjacent.
+# every lookup reads lead, and both bracketing deflections of a control are adjacent. Rows
+# are padded with zeros to a multiple of 8 channels plus at least 4 (the lookup reads 8
+# channels at a time, 16 for a control's 12) and start on 64-byte cache lines.
 _C_PROP = 30
-_U1, _U2, _U3, _U4, _U5 = (np.uint64(k) for k in range(1, 6))
 _CHUNKS = 64  # work items of the parallel kernels (a constant: keeps them disk-cacheable)
 PARALLEL_MIN_BATCH = 512  # AeroTables.forces uses all numba threads from this batch size on
 _AXIS_UNITS = {"V": ("m/s", "m s-1"), "alpha": ("rad", "radian", "radians"),
@@ -133,42 +136,64 @@ def _corners(vax, aax, bax, tax, V, al, be, th, nodes, weights):
 
 
 @nb.njit(cache=True)
+def lookup_scratch(n_prop):
+    """Scratch for ``_lookup_one``'s ``out``: three ``_accumulate`` blocks (the lookup, and
+    the two tables on the regime plane for the blend) and 4 x n_prop propeller values."""
+    return np.empty(3 * _block_size(n_prop) + 4 * n_prop)
+
+
+@nb.njit(cache=True)
+def _block_size(n_prop):
+    """One ``_accumulate`` scratch: the 6 loads, then the channel accumulators."""
+    return 6 + max(_round_up8(_C_PROP + 2 * n_prop), 2 * WIDTH)
+
+
+@nb.njit(cache=True)
+def _round_up8(n):
+    return (n + WIDTH - 1) // WIDTH * WIDTH
+
+
+@nb.njit(cache=True)
 def _accumulate(data, axes, V, al, be, th, p, q, r, defl, tdiff, defl_axis, n_prop, out,
                 rpm, power, nodes, w):
-    """Loads of one regime's table at (V, alpha, beta, throttle): out (6,) force and moment,
-    rpm/power (n_prop,); not density-scaled. True if any axis was clamped."""
+    """Loads of one regime's table at (V, alpha, beta, throttle): out[0:6] force and moment,
+    rpm/power (n_prop,); not density-scaled. True if any axis was clamped.
+
+    ``out`` is a block of ``_block_size(n_prop)``: out[6:] holds the channel sums
+    sum_k w_k row_k[c] over the 16 corners, 8 channels at a time (``simd.weighted_rows8``):
+    the base, rate and propeller channels once, then per control the 12 channels of its two
+    bracketing deflections; the rates, throttle_diff and deflection fractions weight those
+    sums afterwards (the same multilinear value as weighting each corner, in about a fifth
+    of the operations).
+    """
     clamped = _corners(axes[0], axes[1], axes[2], axes[3], V, al, be, th, nodes, w)
     nd = defl_axis.shape[0]
     c_ctrl = _C_PROP + 2 * n_prop
-    f0 = f1 = f2 = m0 = m1 = m2 = 0.0
-    rpm[:] = 0.0
-    power[:] = 0.0
-    for k in range(16):
-        row = data[nodes[k]]
-        wk = w[k]
-        f0 += wk * (row[0] + p * row[6] + q * row[12] + r * row[18] + tdiff * row[24])
-        f1 += wk * (row[1] + p * row[7] + q * row[13] + r * row[19] + tdiff * row[25])
-        f2 += wk * (row[2] + p * row[8] + q * row[14] + r * row[20] + tdiff * row[26])
-        m0 += wk * (row[3] + p * row[9] + q * row[15] + r * row[21] + tdiff * row[27])
-        m1 += wk * (row[4] + p * row[10] + q * row[16] + r * row[22] + tdiff * row[28])
-        m2 += wk * (row[5] + p * row[11] + q * row[17] + r * row[23] + tdiff * row[29])
-        for j in range(n_prop):
-            rpm[j] += wk * row[_C_PROP + j]
-            power[j] += wk * row[_C_PROP + n_prop + j]
+    acc = out[6:]
+    for c0 in range(0, c_ctrl, WIDTH):
+        weighted_rows8(data, nodes, w, c0, acc, c0)
+    f0 = acc[0] + p * acc[6] + q * acc[12] + r * acc[18] + tdiff * acc[24]
+    f1 = acc[1] + p * acc[7] + q * acc[13] + r * acc[19] + tdiff * acc[25]
+    f2 = acc[2] + p * acc[8] + q * acc[14] + r * acc[20] + tdiff * acc[26]
+    m0 = acc[3] + p * acc[9] + q * acc[15] + r * acc[21] + tdiff * acc[27]
+    m1 = acc[4] + p * acc[10] + q * acc[16] + r * acc[22] + tdiff * acc[28]
+    m2 = acc[5] + p * acc[11] + q * acc[17] + r * acc[23] + tdiff * acc[29]
+    for j in range(n_prop):
+        rpm[j] = acc[_C_PROP + j]
+        power[j] = acc[_C_PROP + n_prop + j]
     for ci in range(defl.shape[0]):
-        j0, j1, fd, cd = _locate(defl[ci], defl_axis)
+        j0, j1, fd, cd = _locate(defl[ci], defl_axis)  # j1 = j0 + 1: both in 12 channels
         clamped |= cd
-        o0 = nb.uint64(c_ctrl + 6 * (ci * nd + j0))  # unsigned: no negative-index wraparound
-        o1 = nb.uint64(c_ctrl + 6 * (ci * nd + j1))
-        for k in range(16):
-            row = data[nodes[k]]
-            a, b = w[k] * (1.0 - fd), w[k] * fd
-            f0 += a * row[o0] + b * row[o1]
-            f1 += a * row[o0 + _U1] + b * row[o1 + _U1]
-            f2 += a * row[o0 + _U2] + b * row[o1 + _U2]
-            m0 += a * row[o0 + _U3] + b * row[o1 + _U3]
-            m1 += a * row[o0 + _U4] + b * row[o1 + _U4]
-            m2 += a * row[o0 + _U5] + b * row[o1 + _U5]
+        o = c_ctrl + 6 * (ci * nd + j0)
+        weighted_rows8(data, nodes, w, o, acc, 0)
+        weighted_rows8(data, nodes, w, o + WIDTH, acc, WIDTH)  # reads 4 past: rows padded
+        a = 1.0 - fd
+        f0 += a * acc[0] + fd * acc[6]
+        f1 += a * acc[1] + fd * acc[7]
+        f2 += a * acc[2] + fd * acc[8]
+        m0 += a * acc[3] + fd * acc[9]
+        m1 += a * acc[4] + fd * acc[10]
+        m2 += a * acc[5] + fd * acc[11]
     out[0], out[1], out[2], out[3], out[4], out[5] = f0, f1, f2, m0, m1, m2
     return clamped
 
@@ -178,29 +203,33 @@ def _lookup_one(tables, i, V, al, be, th, p, q, r, defl, tdiff, ratio, force, mo
                 power, nodes, w, out):
     """One vehicle (row i of the batch arrays); True if any axis was clamped.
 
-    nodes (16,) uint64, w (16,) and out (6,) float64 are scratch arrays. In the high table's first
-    speed cell the difference between the two tables on the shared plane V_top is blended
-    out linearly, value = high(V) + (1 - s) (low(V_top) - high(V_top)), s = (V - V_top) /
-    (V_high[1] - V_top): the lookup is continuous across the regime plane for every alpha,
-    beta and throttle, even where the two grids have different nodes on it.
+    nodes (16,) uint64, w (16,) float64 and out (a ``lookup_scratch``) are scratch arrays.
+    In the high table's first speed cell the difference between the two tables on the
+    shared plane V_top is blended out linearly, value = high(V) + (1 - s) (low(V_top) -
+    high(V_top)), s = (V - V_top) / (V_high[1] - V_top): the lookup is continuous across the
+    regime plane for every alpha, beta and throttle, even where the two grids have
+    different nodes on it.
     """
     defl_axis, n_prop = tables[10], tables[11]
     low_axes = (tables[0], tables[1], tables[2], tables[3])
     high_axes = (tables[5], tables[6], tables[7], tables[8])
     v_top = tables[0][tables[0].shape[0] - 1]
     d = defl[i]
+    nb_ = _block_size(n_prop)
+    res = out[:nb_]
     if V <= v_top or V != V:
         clamped = _accumulate(tables[4], low_axes, V, al, be, th, p, q, r, d, tdiff, defl_axis,
-                              n_prop, out, rpm[i], power[i], nodes, w)
+                              n_prop, res, rpm[i], power[i], nodes, w)
     else:
         clamped = _accumulate(tables[9], high_axes, V, al, be, th, p, q, r, d, tdiff,
-                              defl_axis, n_prop, out, rpm[i], power[i], nodes, w)
+                              defl_axis, n_prop, res, rpm[i], power[i], nodes, w)
         vh = tables[5]
         if vh.shape[0] > 1 and V < vh[1]:
             s = (V - v_top) / (vh[1] - v_top)
-            lo, hi = np.empty(6), np.empty(6)
-            rl, pl = np.empty(n_prop), np.empty(n_prop)
-            rh, ph = np.empty(n_prop), np.empty(n_prop)
+            lo, hi = out[nb_:2 * nb_], out[2 * nb_:3 * nb_]
+            props = out[3 * nb_:]
+            rl, pl = props[:n_prop], props[n_prop:2 * n_prop]
+            rh, ph = props[2 * n_prop:3 * n_prop], props[3 * n_prop:4 * n_prop]
             _accumulate(tables[4], low_axes, v_top, al, be, th, p, q, r, d, tdiff, defl_axis,
                         n_prop, lo, rl, pl, nodes, w)
             _accumulate(tables[9], high_axes, v_top, al, be, th, p, q, r, d, tdiff, defl_axis,
@@ -219,7 +248,7 @@ def _lookup_one(tables, i, V, al, be, th, p, q, r, defl, tdiff, ratio, force, mo
 @nb.njit(cache=True)
 def _lookup_range(tables, V, alpha, beta, throttle, p, q, r, deflection, throttle_diff,
                   density_ratio, out_of_table, force, moment, rpm, power, start, stop):
-    iscr, fscr, out = np.empty(16, np.uint64), np.empty(16), np.empty(6)
+    iscr, fscr, out = np.empty(16, np.uint64), np.empty(16), lookup_scratch(tables[11])
     for i in range(start, stop):
         if _lookup_one(tables, i, V[i], alpha[i], beta[i], throttle[i], p[i], q[i], r[i],
                        deflection, throttle_diff[i], density_ratio[i], force, moment, rpm,
@@ -270,7 +299,7 @@ def lookup_kernel(tables, V, alpha, beta, throttle, p, q, r, deflection, throttl
 @nb.njit(cache=True)
 def _forces_range(tables, vel, omega, throttle, defl, ratio, w_mean, w_diff, counter, force,
                   moment, rpm, power, start, stop):
-    nodes, w, out = np.empty(16, np.uint64), np.empty(16), np.empty(6)
+    nodes, w, out = np.empty(16, np.uint64), np.empty(16), lookup_scratch(tables[11])
     for i in range(start, stop):
         V, al, be = _flight_condition_one(vel[i, 0], vel[i, 1], vel[i, 2])
         th = td = 0.0
@@ -312,12 +341,27 @@ def _ro(a):
     return a
 
 
+def _padded_rows(packed: np.ndarray, line_bytes: int = 64) -> np.ndarray:
+    """(n, c) -> read-only (n, c') zero-padded, c' = a multiple of 8 >= c + 4 (so both the
+    base and a control's 16-channel reads of the lookup stay inside the row), the first row
+    on a cache-line boundary (c' x 8 bytes is a whole number of lines: so are all rows)."""
+    n, c = packed.shape
+    width = (c + 4 + WIDTH - 1) // WIDTH * WIDTH
+    buf = np.zeros(n * width + line_bytes // 8)
+    skip = (-buf.ctypes.data % line_bytes) // 8
+    rows = buf[skip:skip + n * width].reshape(n, width)
+    rows[:, :c] = packed
+    rows.flags.writeable = False
+    return rows
+
+
 @dataclass(frozen=True, eq=False, repr=False)
 class AeroTables:
     """An aerodynamic database in memory, packed for the compiled lookup.
 
     ``axes[regime]`` holds the (V, alpha, beta, throttle) axes (m/s, rad, rad, 1);
-    ``data[regime]`` the packed node array (n_nodes, n_channels) described at ``_C_PROP``;
+    ``data[regime]`` the packed node array (n_nodes, n_channels + padding) described at
+    ``_C_PROP``;
     ``kernel_tables`` is the tuple the kernels take:
     (V_lo, a_lo, b_lo, t_lo, data_lo, V_hi, a_hi, b_hi, t_hi, data_hi, deflection, n_prop).
     """
@@ -398,7 +442,7 @@ class AeroTables:
                       f"{name} must be in rad within +-pi/2, got {x}")
                 ax.append(x)
             axes[reg] = ax
-            data[reg] = _ro(cls._pack(ds, reg, check))
+            data[reg] = _padded_rows(cls._pack(ds, reg, check))
         v_lo, v_hi = axes["low"][0], axes["high"][0]
         check(abs(v_hi[0] - v_lo[-1]) <= 1e-6,
               f"V_high starts at {v_hi[0]} m/s, not at the top of V_low {v_lo[-1]} m/s")
