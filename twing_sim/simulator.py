@@ -72,7 +72,14 @@ from twing_sim.environment import vehicle_seed_sequences
 from twing_sim.ground import GroundParams
 from twing_sim.rigid_body import I_QUAT, STATE_SIZE, RigidBodyParams, normalize_quaternions
 from twing_sim.sensors import SensorParams, SensorReadings, Sensors
-from twing_sim.simulator_kernel import QUANTITIES, _run_kernel, _run_parallel, compiled_entry
+from twing_sim.simulator_kernel import (
+    QUANTITIES,
+    _run_parallel,
+    compiled_entry,
+    make_kernel_args,
+    run_kernel_args,
+    set_kernel_logs,
+)
 from twing_sim.simulator_log import LogBlocks
 from twing_sim.simulator_types import Commands, SimulationDiverged, State
 from twing_sim.wind import Wind, WindParams
@@ -145,6 +152,7 @@ class Simulator:
         self._cmd_t, self._cmd_s = np.zeros((self.n, self.n_prop)), np.zeros((self.n, self.n_surf))
         self._cmd_of: object = _NO_COMMANDS
         self._call: tuple | None = None
+        self._set_logs, self._held_logs = None, None  # the log block the held args point at
         self._no_log = LogBlocks(self.n, self.n_prop, self.n_surf).empty(0)
         self._sensors = self._make_sensors(sensors)
         self._first_reset = True
@@ -215,6 +223,7 @@ class Simulator:
             self.wind.reset()
         self._first_reset = False
         self._rpm = np.ascontiguousarray(self._initial_rpm())
+        self._rows0 = (self._x[0], self._rpm[0], self._defl[0])  # state() of one vehicle
         self._log = LogBlocks(self.n, self.n_prop, self.n_surf, keep=self.record)
         if self._sensors is not None:
             x = self._x
@@ -270,10 +279,11 @@ class Simulator:
         t = self.t0 + self.steps * self.dt
         s = State.__new__(State)  # the fields' types are known: skip the frozen __init__
         if self.single:
-            x = self._x[0].copy()
+            x0, rpm0, defl0 = self._rows0
+            x = x0.copy()
             s.__dict__.update(t_s=t, position_ned_m=x[0:3], velocity_ned_mps=x[3:6],
                               quat_body_to_ned_wxyz=x[6:10], omega_body_radps=x[10:13],
-                              rpm=self._rpm[0].copy(), surface_deflection_rad=self._defl[0].copy())
+                              rpm=rpm0.copy(), surface_deflection_rad=defl0.copy())
             return s
         x = self._x.copy()
         s.__dict__.update(t_s=np.full(self.n, t), position_ned_m=x[:, 0:3],
@@ -323,8 +333,9 @@ class Simulator:
         self._advance(n_steps)
 
     def _kernel_call(self) -> tuple:
-        """(kernel entry, its arguments after (n, step0), result array), cached: rebuilt
-        after ``reset`` (new state arrays) or ``set_wind_params``."""
+        """(x, wind params, kernel entry, its arguments after (n, step0), result array
+        (parallel), held ``KernelArgs`` (serial)), cached: rebuilt after ``reset`` (new
+        state arrays) or ``set_wind_params``."""
         c = self._call
         if c is not None and c[0] is self._x and c[1] is self.wind.params:
             return c
@@ -344,13 +355,19 @@ class Simulator:
                 self.variation, self.actuators.kernel_args(), self.tables.kernel_tables,
                 self.tables._w_mean, self.tables._w_diff, 1.0 / self.tables.density_kgpm3,
                 self.origin_altitude_m, ground, wind_p, wind_s)
-        chunks = min(self.n, 4 * nb.get_num_threads())
-        result = np.zeros((chunks, 4), dtype=np.int64)
-        head, end = ((chunks, 0, 0), (self._no_log, 0, result)) if self.parallel else \
-            ((0, 0), (self._no_log, 0))
-        kernel = compiled_entry(_run_parallel if self.parallel else _run_kernel,
-                                head + tail + end)
-        self._call = c = (self._x, wp, kernel, tail, result)
+        if self.parallel:
+            chunks = min(self.n, 4 * nb.get_num_threads())
+            result = np.zeros((chunks, 4), dtype=np.int64)
+            kernel = compiled_entry(_run_parallel, (chunks, 0, 0, *tail, self._no_log, 0,
+                                                    result))
+            held = None
+        else:  # the arguments held on the compiled side: one object to unbox per call
+            result = None
+            held = make_kernel_args(*tail, self._no_log)
+            kernel = compiled_entry(run_kernel_args, (0, 0, held, 0))
+            self._set_logs = compiled_entry(set_kernel_logs, (held, self._no_log))
+            self._held_logs = self._no_log
+        self._call = c = (self._x, wp, kernel, tail, result, held)
         return c
 
     def _advance(self, n_steps: int) -> None:
@@ -360,7 +377,7 @@ class Simulator:
         c = self._call
         if c is None or c[0] is not self._x or c[1] is not self.wind.params:
             c = self._kernel_call()
-        kernel, tail, result = c[2], c[3], c[4]
+        kernel, tail, result, held = c[2], c[3], c[4], c[5]
         sensing, log = self._sensors is not None, self._log
         recording = self.record or sensing
         done = 0
@@ -376,7 +393,10 @@ class Simulator:
                 worst = int(result[:, 3].max())
                 self._broken = len(bad) > 0
             else:
-                steps, bad_i, bad_j, worst = kernel(k, self.steps, *tail, logs, row0)
+                if logs is not self._held_logs:
+                    self._set_logs(held, logs)
+                    self._held_logs = logs
+                steps, bad_i, bad_j, worst = kernel(k, self.steps, held, row0)
             log.commit(steps)
             if sensing:
                 self._update_sensors(x_before, logs[1][row0:row0 + steps],

@@ -9,7 +9,8 @@ A vehicle whose feet touch, or could reach, the ground within the step (``_may_t
 then redone alone (``_vehicle_step``) in ``n_sub`` RK4 sub-steps of dt / n_sub, with the
 commands, servos, throttle and wind held over all of them: the regularised-friction ground
 model is stable only for short steps. The lookups take no allocation for N = 1 (the
-kernel's scratch); the scratch is allocated once per call.
+kernel's scratch); the scratch is allocated once per ``KernelArgs`` (serial kernel) or per
+call and group (parallel kernel).
 
 Vehicles do not interact, so a vehicle's arithmetic does not depend on the others: a batch
 equals single runs bit for bit, and ``_run_parallel`` (contiguous groups of vehicles on the
@@ -31,9 +32,16 @@ import math
 
 import numba as nb
 import numpy as np
+from numba import types
+from numba.experimental import structref
 
 from twing_sim.actuators import actuator_step
-from twing_sim.aero_tables import _flight_condition_one, _lookup_one, lookup_kernel_into
+from twing_sim.aero_tables import (
+    _flight_condition_one,
+    _lookup_one,
+    lookup_kernel_into,
+    lookup_scratch,
+)
 from twing_sim.atmosphere import geopotential_altitude_point, isa_point
 from twing_sim.engine import rotor_momentum_row, throttle_lag_step
 from twing_sim.ground import contact_row
@@ -49,7 +57,8 @@ from twing_sim.rigid_body import (
 )
 from twing_sim.wind import wind_kernel
 
-__all__ = ["QUANTITIES", "REACH_ACCELERATION_MPS2", "compiled_entry"]
+__all__ = ["KERNEL_ARGS", "QUANTITIES", "REACH_ACCELERATION_MPS2", "KernelArgs",
+           "compiled_entry", "make_kernel_args", "run_kernel_args", "set_kernel_logs"]
 
 QUANTITIES = tuple([f"position_ned_m[{k}]" for k in range(3)]
                    + [f"velocity_ned_mps[{k}]" for k in range(3)]
@@ -204,7 +213,8 @@ def _scratch(n, n_prop, n_feet):
     state, new state), the lookup inputs and per-step arrays."""
     s3 = np.empty((10, n, 3))
     scr = (s3[0], s3[1], np.empty((n, n_prop)), s3[2], s3[3], np.empty((n, n_feet, 3)), s3[4],
-           s3[5], s3[6], np.empty(16, np.uint64), np.empty(16), np.empty(6), np.empty((3, 3)))
+           s3[5], s3[6], np.empty(16, np.uint64), np.empty(16), lookup_scratch(n_prop),
+           np.empty((3, 3)))
     s13 = np.empty((6, n, STATE_SIZE))
     s1 = np.empty((10, n))
     lk = (s1[0], s1[1], s1[2], s1[3], s1[4], s1[5], s1[6])
@@ -225,9 +235,10 @@ def _check_rows(x, near):
 @nb.njit(cache=True)
 def _run_kernel(n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fault, rb, eng,
                 mom_per, var, act, tables, w_mean, w_diff, rho0_inv, origin_alt, ground, wind_p,
-                wind_s, logs, row0):
+                wind_s, scratch, logs, row0):
     """Advance all vehicles up to ``n_steps`` steps (see the module docstring). ``ground`` =
-    (feet, stiffness, damping, friction, ground z, slip speed, n_sub, foot reach m). Returns
+    (feet, stiffness, damping, friction, ground z, slip speed, n_sub, foot reach m);
+    ``scratch`` = ``_scratch(n, n_prop, n_feet)`` (contents not read before written). Returns
     (steps done, bad vehicle, bad column, largest turbulence cursor); (steps, -1, -1, c)
     when all stayed finite (steps < n_steps when the turbulence block ran out)."""
     n, n_prop = x.shape[0], thr.shape[1]
@@ -236,7 +247,7 @@ def _run_kernel(n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fa
     wz, noise, cursor, turb = wind_s
     log_t, log_x, log_rpm, log_defl, log_thr, log_ct, log_cs, log_f, log_m, log_w, log_oot = logs
     recording = log_t.shape[0] > 0
-    scr, s13, lk, s1, pos0, vel0, wind, oot0, near = _scratch(n, n_prop, feet.shape[0])
+    scr, s13, lk, s1, pos0, vel0, wind, oot0, near = scratch
     fa, ma = scr[0], scr[1]
     k1, k2, k3, k4, xs, xn = s13[0], s13[1], s13[2], s13[3], s13[4], s13[5]
     ks = (k1, k2, k3, k4, xs, xn)
@@ -349,7 +360,9 @@ def _run_parallel(n_chunks, n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_
         steps, i, j, w = _run_kernel(n_steps, step0, t0, dt, x[a:b], thr[a:b], defl[a:b],
                                      rpm[a:b], oot[a:b], cmd_t[a:b], cmd_s[a:b], fault[a:b],
                                      rb, eng, mom_per, var[a:b], act, tables, w_mean, w_diff,
-                                     rho0_inv, origin_alt, ground, wp, ws, lg, row0)
+                                     rho0_inv, origin_alt, ground, wp, ws,
+                                     _scratch(b - a, thr.shape[1], ground[0].shape[0]), lg,
+                                     row0)
         result[c, 0] = steps
         result[c, 1] = i + a if i >= 0 else -1
         result[c, 2] = j
@@ -366,3 +379,59 @@ def compiled_entry(dispatcher, args: tuple):
         dispatcher.compile(sig)
     entry = getattr(dispatcher.overloads.get(sig), "entry_point", None)
     return dispatcher if entry is None else entry
+
+
+# ----------------------------------------------------------------------------- held arguments
+# The serial kernel's arguments that stay the same from call to call (the simulator's state
+# arrays, updated in place, its parameters, the database, the scratch, the current log
+# block), held once on the compiled side: a call then unboxes one object (~0.2 us) where the
+# ~60 arrays and scalars of ``_run_kernel``'s nested tuples took ~3 us, and allocates nothing.
+KERNEL_ARGS = ("t0", "dt", "x", "thr", "defl", "rpm", "oot", "cmd_t", "cmd_s", "fault", "rb",
+               "eng", "mom_per", "var", "act", "tables", "w_mean", "w_diff", "rho0_inv",
+               "origin_alt", "ground", "wind_p", "wind_s", "scratch", "logs")
+
+
+@structref.register
+class KernelArgsType(types.StructRef):
+    """numba type of ``KernelArgs`` (fields: ``KERNEL_ARGS``, types from the values)."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class KernelArgs(structref.StructRefProxy):
+    """``_run_kernel``'s arguments after (n_steps, step0), without ``row0``, held by
+    reference (the arrays are shared with the caller, not copied): build with
+    ``make_kernel_args``, point at a log block with ``set_kernel_logs``, run with
+    ``run_kernel_args``."""
+
+
+structref.define_proxy(KernelArgs, KernelArgsType, list(KERNEL_ARGS))
+
+
+@nb.njit(cache=True)
+def make_kernel_args(t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fault, rb, eng, mom_per,
+                     var, act, tables, w_mean, w_diff, rho0_inv, origin_alt, ground, wind_p,
+                     wind_s, logs):
+    """A ``KernelArgs`` of these (``_run_kernel``'s arguments) with its own scratch."""
+    scratch = _scratch(x.shape[0], thr.shape[1], ground[0].shape[0])
+    return KernelArgs(t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fault, rb, eng, mom_per,
+                      var, act, tables, w_mean, w_diff, rho0_inv, origin_alt, ground, wind_p,
+                      wind_s, scratch, logs)
+
+
+@nb.njit(cache=True)
+def set_kernel_logs(args, logs):
+    """Log rows of later ``run_kernel_args`` calls go to the block ``logs`` (an empty block
+    turns recording off)."""
+    args.logs = logs
+
+
+@nb.njit(cache=True)
+def run_kernel_args(n_steps, step0, args, row0):
+    """``_run_kernel(n_steps, step0, <args>, row0)``: same arithmetic, same results."""
+    a = args
+    return _run_kernel(n_steps, step0, a.t0, a.dt, a.x, a.thr, a.defl, a.rpm, a.oot, a.cmd_t,
+                       a.cmd_s, a.fault, a.rb, a.eng, a.mom_per, a.var, a.act, a.tables,
+                       a.w_mean, a.w_diff, a.rho0_inv, a.origin_alt, a.ground, a.wind_p,
+                       a.wind_s, a.scratch, a.logs, row0)
