@@ -546,3 +546,19 @@ def test_reads_the_builders_test_database():
             assert np.all(cnt == 0)
     ld = tab.forces([[0.0, 0.0, -6.096]], [[0.0, 0.0, 0.0]], [[0.57, 0.57]], np.zeros((1, 4)))
     assert np.all(np.isfinite(ld.force_body_N)) and ld.force_body_N[0, 0] > 0  # thrust
+
+
+@pytest.mark.parametrize("n_nodes", [2, 3, 13, 48, 49, 120])  # counted up to 48, bisected above
+def test_locate_matches_searchsorted(n_nodes):
+    from twing_sim.aero_tables import _locate
+
+    rng = np.random.default_rng(n_nodes)
+    axis = np.sort(rng.uniform(-2.0, 2.0, n_nodes))
+    xs = np.concatenate([rng.uniform(-2.5, 2.5, 2000), axis, [np.nan]])
+    for x in xs:
+        i0, i1, f, clamped = _locate(x, axis)
+        xc = min(max(x, axis[0]), axis[-1]) if x == x else axis[0]
+        want = min(max(np.searchsorted(axis, xc, side="right") - 1, 0), n_nodes - 2)
+        assert (i0, i1) == (want, want + 1), x
+        assert axis[i0] + f * (axis[i1] - axis[i0]) == pytest.approx(xc, abs=1e-12)
+        assert clamped == (not axis[0] <= x <= axis[-1])

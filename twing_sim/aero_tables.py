@@ -63,6 +63,7 @@ REGIMES = ("low", "high")
 # channels at a time, 16 for a control's 12) and start on 64-byte cache lines.
 _C_PROP = 30
 _CHUNKS = 64  # work items of the parallel kernels (a constant: keeps them disk-cacheable)
+_COUNT_MAX = 48  # _locate counts nodes (no branches) on axes up to this length
 PARALLEL_MIN_BATCH = 512  # AeroTables.forces uses all numba threads from this batch size on
 _AXIS_UNITS = {"V": ("m/s", "m s-1"), "alpha": ("rad", "radian", "radians"),
                "beta": ("rad", "radian", "radians"), "throttle": ("1", "", "-")}
@@ -98,7 +99,11 @@ def _flight_condition_batch(vel):
 
 @nb.njit(cache=True)
 def _locate(x, axis):
-    """(i0, i1, fraction, clamped) of x in the sorted axis; x clamped to the axis range."""
+    """(i0, i1, fraction, clamped) of x in the sorted axis; x clamped to the axis range.
+
+    Inside the range i0 = the number of interior nodes <= x, counted without branches on
+    axes of up to ``_COUNT_MAX`` nodes (a binary search's branches mispredict on scattered
+    inputs and cost more there), by bisection on longer ones; both give the same i0."""
     n = axis.shape[0]
     if n == 1:
         return 0, 0, 0.0, x != axis[0]
@@ -106,46 +111,54 @@ def _locate(x, axis):
         return 0, 1, 0.0, not x == axis[0]
     if x >= axis[n - 1]:
         return n - 2, n - 1, 1.0, x > axis[n - 1]
-    lo, hi = 0, n - 1  # axis[lo] < x < axis[hi]
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        lo, hi = (mid, hi) if axis[mid] <= x else (lo, mid)
+    if n <= _COUNT_MAX:  # axis[lo] <= x < axis[lo + 1]
+        lo = 0
+        for j in range(1, n - 1):
+            lo += axis[j] <= x
+        hi = lo + 1
+    else:
+        lo, hi = 0, n - 1  # axis[lo] < x < axis[hi]
+        while hi - lo > 1:
+            mid = (lo + hi) >> 1
+            lo, hi = (mid, hi) if axis[mid] <= x else (lo, mid)
     return lo, hi, (x - axis[lo]) / (axis[hi] - axis[lo]), False
 
 
 @nb.njit(cache=True)
-def _corners(vax, aax, bax, tax, V, al, be, th, nodes, weights):
-    """Fill nodes[0:16], weights[0:16] (the cell's corners); True if any axis was clamped."""
-    iv0, iv1, fv, c0 = _locate(V, vax)
+def _plane_corners(aax, bax, tax, iv, scale, al, be, th, first_row, nodes, weights, k0):
+    """Fill nodes[k0:k0+8], weights[k0:k0+8]: the (alpha, beta, throttle) cell's corners on
+    speed node ``iv`` of a table whose rows start at ``first_row`` of the merged rows, each
+    weight times ``scale``; True if alpha, beta or throttle was clamped."""
     ia0, ia1, fa, c1 = _locate(al, aax)
     ib0, ib1, fb, c2 = _locate(be, bax)
     it0, it1, ft, c3 = _locate(th, tax)
     na, nb_, nt = aax.shape[0], bax.shape[0], tax.shape[0]
-    k = 0
-    for jv in range(2):
-        iv, wv = (iv1, fv) if jv else (iv0, 1.0 - fv)
-        for ja in range(2):
-            ia, wa = (ia1, wv * fa) if ja else (ia0, wv * (1.0 - fa))
-            for jb in range(2):
-                ib, wb = (ib1, wa * fb) if jb else (ib0, wa * (1.0 - fb))
-                for jt in range(2):
-                    nodes[k] = ((iv * na + ia) * nb_ + ib) * nt + (it1 if jt else it0)
-                    weights[k] = wb * ft if jt else wb * (1.0 - ft)
-                    k += 1
-    return c0 or c1 or c2 or c3
+    k = k0
+    for ja in range(2):
+        ia, wa = (ia1, scale * fa) if ja else (ia0, scale * (1.0 - fa))
+        for jb in range(2):
+            ib, wb = (ib1, wa * fb) if jb else (ib0, wa * (1.0 - fb))
+            for jt in range(2):
+                nodes[k] = first_row + ((iv * na + ia) * nb_ + ib) * nt + (it1 if jt else it0)
+                weights[k] = wb * ft if jt else wb * (1.0 - ft)
+                k += 1
+    return c1 or c2 or c3
+
+
+@nb.njit(cache=True)
+def _corners(vax, aax, bax, tax, V, al, be, th, first_row, nodes, weights):
+    """Fill nodes[0:16], weights[0:16] (the 4-D cell's corners in a table whose rows start at
+    ``first_row``); True if any axis was clamped."""
+    iv0, iv1, fv, c0 = _locate(V, vax)
+    c1 = _plane_corners(aax, bax, tax, iv0, 1.0 - fv, al, be, th, first_row, nodes, weights, 0)
+    _plane_corners(aax, bax, tax, iv1, fv, al, be, th, first_row, nodes, weights, 8)
+    return c0 or c1
 
 
 @nb.njit(cache=True)
 def lookup_scratch(n_prop):
-    """Scratch for ``_lookup_one``'s ``out``: three ``_accumulate`` blocks (the lookup, and
-    the two tables on the regime plane for the blend) and 4 x n_prop propeller values."""
-    return np.empty(3 * _block_size(n_prop) + 4 * n_prop)
-
-
-@nb.njit(cache=True)
-def _block_size(n_prop):
-    """One ``_accumulate`` scratch: the 6 loads, then the channel accumulators."""
-    return 6 + max(_round_up8(_C_PROP + 2 * n_prop), 2 * WIDTH)
+    """Scratch for ``_lookup_one``'s ``out``: the 6 loads, then the channel accumulators."""
+    return np.empty(6 + max(_round_up8(_C_PROP + 2 * n_prop), 2 * WIDTH))
 
 
 @nb.njit(cache=True)
@@ -154,19 +167,18 @@ def _round_up8(n):
 
 
 @nb.njit(cache=True)
-def _accumulate(data, axes, V, al, be, th, p, q, r, defl, tdiff, defl_axis, n_prop, out,
-                rpm, power, nodes, w):
-    """Loads of one regime's table at (V, alpha, beta, throttle): out[0:6] force and moment,
-    rpm/power (n_prop,); not density-scaled. True if any axis was clamped.
+def _accumulate(data, nodes, w, p, q, r, defl, tdiff, defl_axis, n_prop, out, rpm, power):
+    """Loads at the 16 corners ``nodes`` (rows of ``data``) weighted by ``w``: out[0:6] force
+    and moment, rpm/power (n_prop,); not density-scaled. True if a deflection was clamped.
 
-    ``out`` is a block of ``_block_size(n_prop)``: out[6:] holds the channel sums
+    ``out`` is a ``lookup_scratch``: out[6:] holds the channel sums
     sum_k w_k row_k[c] over the 16 corners, 8 channels at a time (``simd.weighted_rows8``):
     the base, rate and propeller channels once, then per control the 12 channels of its two
     bracketing deflections; the rates, throttle_diff and deflection fractions weight those
     sums afterwards (the same multilinear value as weighting each corner, in about a fifth
     of the operations).
     """
-    clamped = _corners(axes[0], axes[1], axes[2], axes[3], V, al, be, th, nodes, w)
+    clamped = False
     nd = defl_axis.shape[0]
     c_ctrl = _C_PROP + 2 * n_prop
     acc = out[6:]
@@ -204,44 +216,34 @@ def _lookup_one(tables, i, V, al, be, th, p, q, r, defl, tdiff, ratio, force, mo
     """One vehicle (row i of the batch arrays); True if any axis was clamped.
 
     nodes (16,) uint64, w (16,) float64 and out (a ``lookup_scratch``) are scratch arrays.
-    In the high table's first speed cell the difference between the two tables on the
-    shared plane V_top is blended out linearly, value = high(V) + (1 - s) (low(V_top) -
-    high(V_top)), s = (V - V_top) / (V_high[1] - V_top): the lookup is continuous across the
-    regime plane for every alpha, beta and throttle, even where the two grids have
-    different nodes on it.
+    In the high table's first speed cell (V_top, V_high[1]) the difference between the two
+    tables on the shared plane V_top is blended out linearly: value = high(V) + (1 - s)
+    (low(V_top) - high(V_top)), s = (V - V_top) / (V_high[1] - V_top), which is
+    s high(V_high[1]) + (1 - s) low(V_top) (high(V) is linear in V there with fraction s):
+    one 16-corner sum over the low table's top plane and the high table's second plane. The
+    lookup is continuous across the regime plane for every alpha, beta and throttle, even
+    where the two grids have different nodes on it.
     """
-    defl_axis, n_prop = tables[10], tables[11]
-    low_axes = (tables[0], tables[1], tables[2], tables[3])
-    high_axes = (tables[5], tables[6], tables[7], tables[8])
-    v_top = tables[0][tables[0].shape[0] - 1]
-    d = defl[i]
-    nb_ = _block_size(n_prop)
-    res = out[:nb_]
+    rows, first_high, defl_axis, n_prop = tables[4], tables[9], tables[10], tables[11]
+    vl, vh = tables[0], tables[5]
+    v_top = vl[vl.shape[0] - 1]
     if V <= v_top or V != V:
-        clamped = _accumulate(tables[4], low_axes, V, al, be, th, p, q, r, d, tdiff, defl_axis,
-                              n_prop, res, rpm[i], power[i], nodes, w)
+        clamped = _corners(vl, tables[1], tables[2], tables[3], V, al, be, th, 0, nodes, w)
+    elif vh.shape[0] > 1 and V < vh[1]:
+        s = (V - v_top) / (vh[1] - v_top)
+        _plane_corners(tables[1], tables[2], tables[3], vl.shape[0] - 1, 1.0 - s, al, be, th,
+                       0, nodes, w, 0)
+        clamped = _plane_corners(tables[6], tables[7], tables[8], 1, s, al, be, th,
+                                 first_high, nodes, w, 8)
     else:
-        clamped = _accumulate(tables[9], high_axes, V, al, be, th, p, q, r, d, tdiff,
-                              defl_axis, n_prop, res, rpm[i], power[i], nodes, w)
-        vh = tables[5]
-        if vh.shape[0] > 1 and V < vh[1]:
-            s = (V - v_top) / (vh[1] - v_top)
-            lo, hi = out[nb_:2 * nb_], out[2 * nb_:3 * nb_]
-            props = out[3 * nb_:]
-            rl, pl = props[:n_prop], props[n_prop:2 * n_prop]
-            rh, ph = props[2 * n_prop:3 * n_prop], props[3 * n_prop:4 * n_prop]
-            _accumulate(tables[4], low_axes, v_top, al, be, th, p, q, r, d, tdiff, defl_axis,
-                        n_prop, lo, rl, pl, nodes, w)
-            _accumulate(tables[9], high_axes, v_top, al, be, th, p, q, r, d, tdiff, defl_axis,
-                        n_prop, hi, rh, ph, nodes, w)
-            for c in range(6):
-                out[c] += (1.0 - s) * (lo[c] - hi[c])
-            for j in range(n_prop):
-                rpm[i, j] += (1.0 - s) * (rl[j] - rh[j])
-                power[i, j] += (1.0 - s) * (pl[j] - ph[j])
+        clamped = _corners(vh, tables[6], tables[7], tables[8], V, al, be, th, first_high,
+                           nodes, w)
+    clamped |= _accumulate(rows, nodes, w, p, q, r, defl[i], tdiff, defl_axis, n_prop, out,
+                           rpm[i], power[i])
     force[i, 0], force[i, 1], force[i, 2] = ratio * out[0], ratio * out[1], ratio * out[2]
     moment[i, 0], moment[i, 1], moment[i, 2] = ratio * out[3], ratio * out[4], ratio * out[5]
-    power[i, :] *= ratio
+    for j in range(n_prop):
+        power[i, j] *= ratio
     return clamped
 
 
@@ -341,16 +343,18 @@ def _ro(a):
     return a
 
 
-def _padded_rows(packed: np.ndarray, line_bytes: int = 64) -> np.ndarray:
-    """(n, c) -> read-only (n, c') zero-padded, c' = a multiple of 8 >= c + 4 (so both the
-    base and a control's 16-channel reads of the lookup stay inside the row), the first row
-    on a cache-line boundary (c' x 8 bytes is a whole number of lines: so are all rows)."""
-    n, c = packed.shape
+def _padded_rows(parts, line_bytes: int = 64) -> np.ndarray:
+    """[(n_k, c)] -> one read-only (sum n_k, c') array of all parts' rows, zero-padded: c' is a
+    multiple of 8 >= c + 4 (the lookup's 8-channel reads of the base and its 16-channel reads
+    of a control stay inside a row), the first row on a cache-line boundary (c' x 8 bytes is
+    a whole number of lines: so are all rows)."""
+    c = parts[0].shape[1]
+    n = sum(part.shape[0] for part in parts)
     width = (c + 4 + WIDTH - 1) // WIDTH * WIDTH
     buf = np.zeros(n * width + line_bytes // 8)
     skip = (-buf.ctypes.data % line_bytes) // 8
     rows = buf[skip:skip + n * width].reshape(n, width)
-    rows[:, :c] = packed
+    rows[:, :c] = np.concatenate(parts)
     rows.flags.writeable = False
     return rows
 
@@ -361,9 +365,10 @@ class AeroTables:
 
     ``axes[regime]`` holds the (V, alpha, beta, throttle) axes (m/s, rad, rad, 1);
     ``data[regime]`` the packed node array (n_nodes, n_channels + padding) described at
-    ``_C_PROP``;
+    ``_C_PROP`` (both regimes are views of one array: low rows, then high rows);
     ``kernel_tables`` is the tuple the kernels take:
-    (V_lo, a_lo, b_lo, t_lo, data_lo, V_hi, a_hi, b_hi, t_hi, data_hi, deflection, n_prop).
+    (V_lo, a_lo, b_lo, t_lo, rows, V_hi, a_hi, b_hi, t_hi, first_high_row, deflection,
+    n_prop), rows = the low rows, then the high ones.
     """
 
     controls: tuple[str, ...]
@@ -442,7 +447,7 @@ class AeroTables:
                       f"{name} must be in rad within +-pi/2, got {x}")
                 ax.append(x)
             axes[reg] = ax
-            data[reg] = _padded_rows(cls._pack(ds, reg, check))
+            data[reg] = cls._pack(ds, reg, check)
         v_lo, v_hi = axes["low"][0], axes["high"][0]
         check(abs(v_hi[0] - v_lo[-1]) <= 1e-6,
               f"V_high starts at {v_hi[0]} m/s, not at the top of V_low {v_lo[-1]} m/s")
@@ -454,7 +459,10 @@ class AeroTables:
         if stbd.any() and port.any():
             w_diff[stbd], w_diff[port] = 1.0 / stbd.sum(), -1.0 / port.sum()
         defl = _ro(defl)
-        tables = (*axes["low"], data["low"], *axes["high"], data["high"], defl, len(props))
+        rows = _padded_rows([data["low"], data["high"]])  # the kernels read this one array
+        first_high = data["low"].shape[0]
+        data = {"low": rows[:first_high], "high": rows[first_high:]}
+        tables = (*axes["low"], rows, *axes["high"], first_high, defl, len(props))
         attrs = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in at.items()}
         mp = types.MappingProxyType
         return cls(controls, props, _ro(prop_y), defl, mp(axes), mp(data), rho0, mp(attrs),
