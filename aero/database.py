@@ -3,18 +3,21 @@
 ``build_database(geometry, envelope, out)`` solves the distinct conditions of
 :func:`aero.envelope.plan` with :func:`aero.cases.solve_condition` through any
 ``concurrent.futures.Executor`` (default: a process pool of ``workers`` spawned processes,
-each single-threaded, so they do not oversubscribe the cores; a ``dask.distributed`` client's
-``get_executor()`` works the same), shows a progress bar (tqdm, stderr), checkpoints the
-results in chunks (``chunk_size`` conditions, one ``.npz`` each, written atomically into the
-work folder ``OUT.work`` next to the output) and, with ``resume=True``, goes on from the
-chunks a killed build left. It mirrors the regimes with ``mirror_beta`` (when the vehicle is
-symmetric, :func:`aero.envelope.mirror_map`) and writes the file of docs/database_schema.md
-atomically (temporary name, then ``os.replace``). Nothing in the file depends on the clock,
-on the worker count or on the order in which workers finish: the same inputs give identical
-data (and identical bytes). (An executor whose workers run multi-threaded BLAS, such as a
-thread pool in this process, rounds the last bits differently, ~1e-13 relative.) The worker
-processes are spawned, so a script that builds must guard its entry point with
-``if __name__ == "__main__":`` (as for any spawning multiprocessing code).
+each single-threaded, so they do not oversubscribe the cores; a ``dask.distributed``
+client's ``get_executor()`` works the same), shows a progress bar (tqdm, stderr),
+checkpoints the results in chunks (``chunk_size`` conditions, one ``.npz`` each, written
+atomically into the work folder ``OUT.work`` next to the output) and, with ``resume=True``,
+goes on from the chunks a killed build left. Conditions are solved in :func:`solve_order`:
+those that share rotor solutions and meshes one after the other, in the same task
+(``_tasks``), so that one worker's ``SolveCache`` finds what they share. It mirrors the
+regimes with ``mirror_beta`` (when the vehicle is symmetric,
+:func:`aero.envelope.mirror_map`) and writes the file of docs/database_schema.md atomically
+(temporary name, then ``os.replace``). Nothing in the file depends on the clock, on the
+worker count or on the order in which workers finish: the same inputs give identical data
+(and identical bytes). (An executor whose workers run multi-threaded BLAS, such as a thread
+pool in this process, rounds the last bits differently, ~1e-13 relative.) The worker
+processes are spawned, so a script that builds must guard its entry point with ``if __name__
+== "__main__":`` (as for any spawning multiprocessing code).
 
 ``open_database(path)`` reads a file into memory and refuses anything that is not one
 (``DatabaseError``, naming the file and what is wrong).
@@ -55,6 +58,7 @@ from aero.envelope import (
 )
 from aero.geometry import AeroGeometry
 from aero.mesh import Grid
+from aero.propeller import flight_condition_velocity, propeller_frame
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "DatabaseError", "build_database", "deflection_axis",
            "open_database", "required_variables", "validate"]
@@ -197,6 +201,54 @@ def _executor(executor: Executor | None, workers: int):
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+# --------------------------------------------------------------------------- scheduling
+def solve_order(geometry: AeroGeometry, conditions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(order, group): the order in which to solve ``conditions`` (N, 4) and, in that order,
+    a group number per condition. A group is the conditions with the same throttle and the
+    same fundamental rotor problem of every propeller (the axial and in-plane inflow at its
+    disc; ``aero.propeller_cache``): they share that rotor solution, hence the slipstream
+    edges and the mesh (``aero.cases.SolveCache``), and most perturbed rotor problems
+    (the airspeed and throttle steps; alpha -> -alpha, beta -> -beta; every alpha at
+    beta = +-90 deg; every alpha and beta at V = 0). Solving a group together, on one worker
+    (``_tasks``), lets the worker's cache find what the group shares; a plain index order
+    spreads a group over both workers and far apart (each solved 36 % of the default
+    envelope's rotor problems instead of 27.5 % and built every mesh afresh). Only the order
+    changes: every condition's result is the same."""
+    c = np.asarray(conditions, dtype=float)
+    vel = flight_condition_velocity(c[:, 0], c[:, 1], c[:, 2])
+    cols = [c[:, 3]]
+    for prop in geometry.propellers:
+        e1 = propeller_frame(prop.axis)[0]
+        axial = vel @ e1
+        cols += [axial, np.linalg.norm(vel - axial[:, None] * e1, axis=1)]
+    keys = np.round(np.column_stack(cols), 9) + 0.0
+    order = np.lexsort(keys.T[::-1])  # stable: index order within a group
+    srt = keys[order]
+    group = np.cumsum(np.r_[True, np.any(srt[1:] != srt[:-1], axis=1)]) - 1
+    return order, group
+
+
+def _tasks(chunks: list[range], group: np.ndarray, task_size: int, skip) -> list[tuple]:
+    """(chunk, start, stop) tasks of at most ``task_size`` consecutive conditions (in solve
+    order) within each chunk not in ``skip``, cut at group boundaries where a group fits in
+    one task (a larger group is cut into full tasks)."""
+    tasks = []
+    for k, rng in enumerate(chunks):
+        if k in skip:
+            continue
+        s = rng.start
+        while s < rng.stop:
+            e = min(s + task_size, rng.stop)
+            if e < rng.stop and group[e] == group[e - 1]:  # cut before the group, if it fits
+                g0 = int(np.searchsorted(group, group[e - 1]))
+                if g0 > s and e - g0 < task_size and int(np.searchsorted(
+                        group, group[e - 1], side="right")) - g0 <= task_size:
+                    e = g0
+            tasks.append((k, s, e))
+            s = e
+    return tasks
+
+
 # --------------------------------------------------------------------------- checkpoints
 class _WorkDir:
     """Chunk checkpoints of one build (``OUT.work/``): a manifest and ``chunk_NNNNN.npz``."""
@@ -302,7 +354,7 @@ def build_database(geometry: AeroGeometry, envelope: Envelope, out: str | Path, 
                    grid: str = "medium", attrs: dict | None = None,
                    executor: Executor | None = None, workers: int | None = None,
                    resume: bool = False, progress: bool = True, chunk_size: int = 64,
-                   task_size: int = 4, log: Callable[[str], None] | None = None) -> Path:
+                   task_size: int = 12, log: Callable[[str], None] | None = None) -> Path:
     """Solve ``envelope`` for ``geometry`` and write the database file ``out``.
 
     ``attrs``: provenance attributes to store (``vehicle_name``, ``vehicle_hash``,
@@ -325,11 +377,12 @@ def build_database(geometry: AeroGeometry, envelope: Envelope, out: str | Path, 
     p = plan(envelope, symmetric=mirror is not None)
     key = build_key(geometry, settings, p, attrs.get("aero_hash", ""))
     job = Job(key, geometry, settings, deflection_axis(geometry, settings))
-    work = _WorkDir(out.with_name(out.name + ".work"), key, p.conditions, max(1, chunk_size))
+    order, group = solve_order(geometry, p.conditions)
+    conditions = p.conditions[order]  # solve order; checkpoints hold them in this order
+    work = _WorkDir(out.with_name(out.name + ".work"), key, conditions, max(1, chunk_size))
     done = work.open(resume, log)
     chunks = work.chunks()
-    tasks = [(k, s, min(s + task_size, rng.stop)) for k, rng in enumerate(chunks)
-             if k not in done for s in range(rng.start, rng.stop, task_size)]
+    tasks = _tasks(chunks, group, max(1, task_size), done)
     workers = max(1, workers or os.cpu_count() or 1)
     n_done = sum(len(chunks[k]) for k in done)
     log(f"aero database: {len(p.conditions)} conditions ({len(p.conditions) - n_done} to "
@@ -348,7 +401,7 @@ def build_database(geometry: AeroGeometry, envelope: Envelope, out: str | Path, 
             while todo or pending:
                 while todo and (window is None or len(pending) < window):
                     task = todo.pop()
-                    pending[submit(solve_conditions, job, p.conditions[task[1]:task[2]])] = task
+                    pending[submit(solve_conditions, job, conditions[task[1]:task[2]])] = task
                 finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
                 for fut in finished:
                     k, s, e = pending.pop(fut)
@@ -368,7 +421,10 @@ def build_database(geometry: AeroGeometry, envelope: Envelope, out: str | Path, 
             f"{work.folder}; run it again with --resume (resume=True) to go on")
         raise
     bar.close()
-    data = {f: np.concatenate([done[k][f] for k in range(len(chunks))]) for f in _FIELDS}
+    data = {}
+    for f in _FIELDS:  # back from the solve order to the plan's
+        data[f] = np.empty_like(np.concatenate([done[k][f] for k in range(len(chunks))]))
+        data[f][order] = np.concatenate([done[k][f] for k in range(len(chunks))])
     ds = assemble(p, data, job, mirror, attrs)
     write_dataset(ds, out)
     work.remove()

@@ -71,8 +71,28 @@ def _dedupe(keys: np.ndarray):
     return order[new], inverse
 
 
-def segment_table(mesh: Mesh, wake_dir: np.ndarray, core: np.ndarray) -> SegmentTable:
-    """Each vortex segment of the mesh once, with the rings' incidence (see ``SegmentTable``)."""
+@dataclass(frozen=True, eq=False)
+class RingSegments:
+    """The finite part of a ``SegmentTable``: it depends on the mesh alone (not on the wake
+    direction), so conditions that share a mesh share it (``PanelSystem.build(...,
+    rings=...)``). ``core`` (P,) is ``panel_core_radius(mesh)``."""
+
+    core: np.ndarray
+    seg_a: np.ndarray
+    seg_b: np.ndarray
+    seg_core2: np.ndarray
+    ring_seg: np.ndarray
+    ring_sign: np.ndarray
+
+
+def _nm(x: np.ndarray) -> np.ndarray:
+    """Integer nanometre coordinates, for matching shared end points exactly."""
+    return np.round(x * 1e9).astype(np.int64)
+
+
+def ring_segments(mesh: Mesh, core: np.ndarray | None = None) -> RingSegments:
+    """Each finite vortex segment of the mesh once, with the rings' incidence."""
+    core = panel_core_radius(mesh) if core is None else core
     ring = mesh.ring_m
     n = ring.shape[0]
     corner = [(0, 1), (1, 2), (2, 3), (3, 0)]  # A->B, B->C, C->D, D->A
@@ -82,8 +102,7 @@ def segment_table(mesh: Mesh, wake_dir: np.ndarray, core: np.ndarray) -> Segment
     slot = np.repeat(np.arange(4), n)
     keep = ~((slot == 2) & np.tile(mesh.trailing, 4))  # a horseshoe has no C->D segment
     starts, ends, owner, slot = starts[keep], ends[keep], owner[keep], slot[keep]
-    q = lambda x: np.round(x * 1e9).astype(np.int64)  # noqa: E731 (nm grid for matching)
-    ks, ke = q(starts), q(ends)
+    ks, ke = _nm(starts), _nm(ends)
     forward = np.all(ks == ke, axis=1) | _lexless(ks, ke)
     lo = np.where(forward[:, None], ks, ke)
     hi = np.where(forward[:, None], ke, ks)
@@ -96,19 +115,29 @@ def segment_table(mesh: Mesh, wake_dir: np.ndarray, core: np.ndarray) -> Segment
     ring_sign = np.zeros((n, 4))
     ring_seg[owner, slot] = inv
     ring_sign[owner, slot] = np.where(forward, 1.0, -1.0)
+    return RingSegments(core, seg_a, seg_b, seg_core2, ring_seg, ring_sign)
+
+
+def segment_table(mesh: Mesh, wake_dir: np.ndarray, core: np.ndarray,
+                  rings: RingSegments | None = None) -> SegmentTable:
+    """Each vortex segment of the mesh once, with the rings' incidence (see ``SegmentTable``);
+    ``rings``: the mesh's ``ring_segments`` when already made (same ``core``)."""
+    rings = ring_segments(mesh, core) if rings is None else rings
+    ring = mesh.ring_m
+    n = ring.shape[0]
     # horseshoe legs: from C (+) and from D (-), along the ring's wake direction
     te = np.flatnonzero(mesh.trailing)
     pts = np.concatenate([ring[te, 2], ring[te, 3]])
     dirs = np.concatenate([wake_dir[te], wake_dir[te]])
-    first_l, inv_l = _dedupe(np.concatenate([q(pts), q(dirs)], 1))
+    first_l, inv_l = _dedupe(np.concatenate([_nm(pts), _nm(dirs)], 1))
     leg_core2 = np.full(first_l.size, np.inf)
     np.minimum.at(leg_core2, inv_l, np.concatenate([core[te], core[te]]) ** 2)
     ring_leg = -np.ones((n, 2), dtype=np.int64)
     ring_leg_sign = np.zeros((n, 2))
     ring_leg[te, 0], ring_leg[te, 1] = inv_l[:te.size], inv_l[te.size:]
     ring_leg_sign[te, 0], ring_leg_sign[te, 1] = 1.0, -1.0
-    return SegmentTable(seg_a, seg_b, seg_core2, pts[first_l], dirs[first_l], leg_core2,
-                        ring_seg, ring_sign, ring_leg, ring_leg_sign)
+    return SegmentTable(rings.seg_a, rings.seg_b, rings.seg_core2, pts[first_l], dirs[first_l],
+                        leg_core2, rings.ring_seg, rings.ring_sign, ring_leg, ring_leg_sign)
 
 
 def _lexless(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -320,9 +349,13 @@ class PanelSystem:
     upstream: np.ndarray
 
     @classmethod
-    def build(cls, mesh: Mesh, freestream_dir) -> PanelSystem:
+    def build(cls, mesh: Mesh, freestream_dir, rings: RingSegments | None = None
+              ) -> PanelSystem:
+        """Influence matrices and LU for the wake of ``freestream_dir``; ``rings``: the
+        mesh's ``ring_segments`` when already made (conditions sharing a mesh share them)."""
         wake = wake_directions(mesh, freestream_dir)
-        packed = _packed(segment_table(mesh, wake, panel_core_radius(mesh)))
+        rings = ring_segments(mesh) if rings is None else rings
+        packed = _packed(segment_table(mesh, wake, rings.core, rings))
         # ring-major A^T in C order is A in Fortran order: LAPACK factors it without a copy
         a = projected_influence(np.ascontiguousarray(mesh.control_point_m.T),
                                 np.ascontiguousarray(mesh.normal.T)[None], *packed)[:, 0].T

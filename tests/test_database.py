@@ -407,6 +407,40 @@ def test_info_json(reference):
     assert code == 0 and "32 solved conditions" in out
 
 
+# --------------------------------------------------------------------------- scheduling
+def test_solve_order_groups_conditions_that_share_a_rotor_problem(twing):
+    """The solve order is a permutation that keeps together the conditions with the same
+    throttle and rotor inflow (axial, in-plane): alpha -> -alpha and beta -> -beta, every
+    alpha at beta = 90 deg, every alpha and beta at V = 0; tasks cover every condition once,
+    within their chunks, cut at group boundaries where a group fits."""
+    from aero.database import _tasks, solve_order
+
+    p = plan(aero_cache.load_envelope("default").envelope)
+    order, group = solve_order(twing.aero, p.conditions)
+    assert np.array_equal(np.sort(order), np.arange(len(p.conditions)))
+    assert np.all(np.diff(group) >= 0)
+    c = p.conditions[order]
+    first = {tuple(np.round(row, 9)): g for row, g in zip(c, group, strict=True)}
+    v, a, b = 20 * FT, np.radians(30.0), np.radians(60.0)
+    assert first[tuple(np.round([v, a, b, 0.8], 9))] == first[tuple(np.round([v, -a, -b, 0.8],
+                                                                             9))]
+    assert first[tuple(np.round([v, a, b, 0.8], 9))] != first[tuple(np.round([v, a, b, 1.0],
+                                                                             9))]
+    still = group[(c[:, 0] == 0.0) & (c[:, 3] == 0.57)]
+    assert still.size == 13 * 7 and np.all(still == still[0])
+    chunks = [range(s, min(len(c), s + 64)) for s in range(0, len(c), 64)]
+    tasks = _tasks(chunks, group, 12, {1})
+    covered = np.concatenate([np.arange(s, e) for _, s, e in tasks])
+    assert np.array_equal(covered, np.r_[0:64, 128:len(c)])
+    assert all(chunks[k].start <= s < e <= chunks[k].stop and e - s <= 12 for k, s, e in tasks)
+    size = np.bincount(group)
+    for k, s, _ in tasks:  # a group is cut only where it does not fit in one task or chunk
+        if s != chunks[k].start and group[s] == group[s - 1]:
+            g = group[s]
+            inside = (group == g)[chunks[k].start:chunks[k].stop]
+            assert size[g] > 12 or inside.sum() < size[g]
+
+
 # --------------------------------------------------------------------------- envelopes, cache
 def test_default_envelope_is_table_4_extended_to_idle():
     env = aero_cache.load_envelope("default").envelope

@@ -33,6 +33,7 @@ def test_cached_pieces_give_the_same_bits_as_fresh_solves(geometry):
     cache = SolveCache()
     shared = [solve_condition(geometry, c, COARSE, cache=cache) for c in conds]
     assert cache.propellers.hits > 0 and len(cache.systems) == 2
+    assert len(cache.meshes) == 1  # the same rotor inflow, hence slipstream edges and mesh
     for c, s in zip(conds, shared, strict=True):
         fresh = solve_condition(geometry, c, COARSE)
         for f in FIELDS:
@@ -89,3 +90,22 @@ def test_threads_sharing_a_cache_get_the_serial_results(geometry):
                                                            cache=cache).viscous_force_N, conds))
     for a, b in zip(serial, threaded, strict=True):
         np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-9)
+
+
+def test_mesh_shared_between_wake_directions_gives_the_same_system(geometry):
+    """alpha -> -alpha keeps the rotors' axial and in-plane inflow, so the slipstream edges
+    and the mesh, but turns the wake: a second system on the cached mesh (and its ring
+    segments) equals one built from scratch, bit for bit."""
+    from aero.cases import _panel_system
+
+    cache = SolveCache()
+    a, b = (solve_condition(geometry, FlightCondition(15.0, np.radians(al), 0.0, 0.5),
+                            COARSE, cache=cache) for al in (25.0, -25.0))
+    assert len(cache.meshes) == 1 and len(cache.systems) == 2
+    assert a.mesh is b.mesh
+    (key, (mesh, shared)), = list(cache.systems.items())[1:]
+    _, fresh = _panel_system(geometry, COARSE.grid, key[2], np.array(key[3]))
+    for f in ("lu", "v_bound_t", "wake_dir", "bound_u", "bound_w"):
+        x, y = getattr(shared, f), getattr(fresh, f)
+        for u, v in zip(x if f == "lu" else (x,), y if f == "lu" else (y,), strict=True):
+            np.testing.assert_array_equal(u, v, err_msg=f)
