@@ -16,8 +16,8 @@ regimes with ``mirror_beta`` (when the vehicle is symmetric,
 worker count or on the order in which workers finish: the same inputs give identical data
 (and identical bytes). (An executor whose workers run multi-threaded BLAS, such as a thread
 pool in this process, rounds the last bits differently, ~1e-13 relative.) The worker
-processes are spawned, so a script that builds must guard its entry point with ``if __name__
-== "__main__":`` (as for any spawning multiprocessing code).
+processes are spawned, so a script that builds must guard its entry point with
+``if __name__ == "__main__":`` (as for any spawning multiprocessing code).
 
 ``open_database(path)`` reads a file into memory and refuses anything that is not one
 (``DatabaseError``, naming the file and what is wrong).
