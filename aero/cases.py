@@ -350,11 +350,13 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     deflect = np.array(deflect)
     k_flow = 9
     n_cases = len(names)
-    mid_all = np.concatenate([onset_mid, np.broadcast_to(onset_mid[:1], (n_cases - k_flow,
-                                                                         *onset_mid.shape[1:]))])
+    # the control cases see the fundamental onset: loads and corrections project it once
+    onset_case = np.r_[np.arange(k_flow), np.zeros(n_cases - k_flow, dtype=int)]
+    onset_mid = np.ascontiguousarray(onset_mid)
     gamma = system.solve(_normal_wash(mesh, onset_cp, deflect))
-    f_inv = system.bound_loads(gamma, mid_all, cond.density_kgpm3)
-    visc = viscous_correction(mesh, f_inv, mid_all, deflect, cond.density_kgpm3)
+    f_inv = system.bound_loads(gamma, onset_mid, cond.density_kgpm3, onset_case)
+    visc = viscous_correction(mesh, f_inv, onset_mid, deflect, cond.density_kgpm3,
+                              onset_case=onset_case)
     arm = system.bound_mid_m - cg
     prop_f = np.sum([s.force_body_N for s in sols], axis=0) if sols else np.zeros((9, 3))
     prop_m = np.sum([s.moment_body_Nm for s in sols], axis=0) if sols else np.zeros((9, 3))
@@ -373,9 +375,8 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
         body_c = np.array([geometry.body.nose_x_m - 0.5 * geometry.body.length_m, 0.0, 0.0])
         mv = mv + cross(body_c - cg, drag)
     strips = {"steps": steps, "diff_shift": diff_shift, "controls": controls, "viscous": visc,
-              "gamma": gamma,
-              "onset_mid": mid_all, "inviscid_panel_force": f_inv, "slipstreams": slips,
-              "propellers": sols}
+              "gamma": gamma, "onset_mid": onset_mid[onset_case], "inviscid_panel_force": f_inv,
+              "slipstreams": slips, "propellers": sols}
     return ConditionResult(
         condition=cond, case_names=tuple(names), inviscid_force_N=fi, inviscid_moment_Nm=mi,
         viscous_force_N=fv, viscous_moment_Nm=mv, propeller_force_N=prop_f,

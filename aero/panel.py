@@ -389,15 +389,28 @@ class PanelSystem:
         rhs = np.atleast_2d(np.asarray(rhs, dtype=float))
         return scipy.linalg.lu_solve(self.lu, rhs.T, check_finite=False).T
 
-    def bound_loads(self, gamma, onset_mid, density_kgpm3) -> np.ndarray:
-        """Kutta-Joukowski force on each bound segment (K, P, 3), N."""
+    def bound_loads(self, gamma, onset_mid, density_kgpm3, onset_case=None) -> np.ndarray:
+        """Kutta-Joukowski force on each bound segment (K, P, 3), N, for ring strengths
+        ``gamma`` (K, P) and the onset at the bound midpoints ``onset_mid``: (K, P, 3) (or
+        broadcasting), or (F, P, 3) distinct rows with ``onset_case`` (K,) the row of each
+        case (the control cases share the fundamental onset: its projections are made once;
+        the same bits either way)."""
         gamma = np.atleast_2d(gamma)
         g_up = np.where(self.upstream >= 0, gamma[:, np.maximum(self.upstream, 0)], 0.0)
         g_bound = gamma - g_up
         n = self.v_bound_t.shape[0]
         induced = gamma @ self.v_bound_t  # (K, 2P): along u, then along w
-        onset = np.broadcast_to(np.asarray(onset_mid, dtype=float), (gamma.shape[0], n, 3))
-        v_u = np.einsum("kpc,pc->kp", onset, self.bound_u) + induced[:, :n]
-        v_w = np.einsum("kpc,pc->kp", onset, self.bound_w) + induced[:, n:]
+        onset = np.asarray(onset_mid, dtype=float)
+        if onset_case is None:
+            onset, rows = np.broadcast_to(onset, (gamma.shape[0], n, 3)), slice(None)
+        else:
+            rows = np.asarray(onset_case)
+        v_u = np.einsum("kpc,pc->kp", onset, self.bound_u)[rows] + induced[:, :n]
+        v_w = np.einsum("kpc,pc->kp", onset, self.bound_w)[rows] + induced[:, n:]
         scale = density_kgpm3 * g_bound * np.linalg.norm(self.bound_vec_m, axis=1)
-        return (scale * v_w)[..., None] * self.bound_u + (-scale * v_u)[..., None] * self.bound_w
+        along_u, along_w = scale * v_w, -scale * v_u
+        out = np.empty(gamma.shape + (3,))
+        for c in range(3):  # (along_u u + along_w w), a component at a time (faster)
+            np.multiply(along_u, self.bound_u[:, c], out=out[..., c])
+            out[..., c] += along_w * self.bound_w[:, c]
+        return out

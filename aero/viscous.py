@@ -130,7 +130,7 @@ def _strip_sum(mat, x: np.ndarray) -> np.ndarray:
 
 def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_rad,
                        density_kgpm3, viscosity_Pas: float = MU_AIR_PAS,
-                       inversion: str = "full_circle") -> ViscousResult:
+                       inversion: str = "full_circle", onset_case=None) -> ViscousResult:
     """Strip-wise 2-D corrections (module docstring, steps 1-5) of K load cases.
 
     Args:
@@ -142,12 +142,20 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
         density_kgpm3: scalar or (K,).
         viscosity_Pas: dynamic viscosity for the strip Reynolds number.
         inversion: ``"full_circle"`` (default) or ``"linear"`` (Eq. 6 literally).
+        onset_case: (K,) row of ``onset_mid_mps`` (then (F, P, 3), its distinct rows) that
+            each case uses: the section velocities, directions and dynamic pressures of
+            cases with one onset (the control cases share the fundamental one) are made
+            once; the same bits either way.
     """
     if inversion not in ("full_circle", "linear"):
         raise ValueError(f"inversion {inversion!r}: expected 'full_circle' or 'linear'")
     f_inv = np.asarray(inviscid_force_N, dtype=float)
     k = f_inv.shape[0]
-    onset = np.broadcast_to(np.asarray(onset_mid_mps, dtype=float), f_inv.shape)
+    onset = np.asarray(onset_mid_mps, dtype=float)
+    if onset_case is None:
+        onset, rows = np.broadcast_to(onset, f_inv.shape), slice(None)
+    else:
+        rows = np.asarray(onset_case)
     nc = mesh.strip_control_weight.shape[1]
     defl = np.broadcast_to(np.atleast_2d(np.asarray(deflection_rad, dtype=float)), (k, nc))
     rho = np.asarray(density_kgpm3, dtype=float)
@@ -156,7 +164,7 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     strip = mesh.strip
     n_pan = np.maximum(np.bincount(strip, minlength=mesh.n_strips), 1)
 
-    # 1. section velocity, directions, dynamic pressure
+    # 1. section velocity, directions, dynamic pressure (per distinct onset row)
     span = mesh.strip_span_dir[None]
     v = _strip_sum(mat, onset) / n_pan[None, :, None]
     v = v - np.sum(v * span, axis=-1, keepdims=True) * span
@@ -164,7 +172,9 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     moving = speed >= STILL_AIR_MPS
     inv_speed = np.where(moving, 1.0 / np.where(moving, speed, 1.0), 0.0)
     e_d = v * inv_speed[..., None]
-    e_l = cross(v, span) * inv_speed[..., None]
+    e_l = (cross(v, span) * inv_speed[..., None])[rows]
+    cos_geo = np.sum(e_d * mesh.strip_chord_dir[None], axis=-1)[rows]
+    e_d, speed, moving = e_d[rows], speed[rows], moving[rows]
     q = np.where(moving, 0.5 * rho * speed**2, 0.0)
     qa = q * (mesh.strip_chord_m * mesh.strip_width_m)[None]
     qa_safe = np.where(moving & (qa > 0), qa, 1.0)
@@ -180,7 +190,6 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     slope = 2.0 * np.pi * np.cos(mesh.strip_sweep_rad)[None]
     reynolds = np.broadcast_to(rho * speed * mesh.strip_chord_m[None] / viscosity_Pas,
                                speed.shape)
-    cos_geo = np.sum(e_d * mesh.strip_chord_dir[None], axis=-1)
     tau_delta = thin_airfoil_flap_effectiveness(cf) * delta
     inc = flap_increments(cf, delta)
 
@@ -220,7 +229,9 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     beta = np.where(denom > 0, np.abs(l_row) / denom_safe, 0.0)
     share = (np.sign(l_row)[:, strip] * fl_p / denom_safe[:, strip]
              + (1.0 - beta)[:, strip] * chord_share[None])
-    extra = share[..., None] * f_strip[:, strip]
+    extra = np.empty(f_inv.shape)
+    for c in range(3):  # share[..., None] * f_strip[:, strip], a component at a time (faster)
+        np.multiply(share, f_strip[:, strip, c], out=extra[..., c])
     return ViscousResult(panel_force_N=f_inv + extra, extra_force_N=extra, cl_inviscid=cl_i,
                          cl_viscous=cl_v, cd_viscous=cd_v, alpha_eff_rad=alpha, q_local_Pa=q,
                          lift_dir=e_l, drag_dir=e_d)

@@ -237,3 +237,23 @@ def test_body_parasite_drag():
         -q * 0.3 * CD_CROSSFLOW_ROUND)
     assert body_parasite_drag(body, v[1], RHO, cd_crossflow=0.0)[0, 2] == 0.0
     np.testing.assert_array_equal(body_parasite_drag(None, v, RHO), 0.0)
+
+
+def test_shared_onset_rows_give_the_same_bits():
+    """Cases that share an onset (the control cases of ``aero.cases``) may pass it once with
+    ``onset_case``: the loads and the corrections are the same bits as with a full onset."""
+    v = _air(8.0, 3.0)
+    system = PanelSystem.build(MESH, v / SPEED)
+    rows = np.stack([np.broadcast_to(v, (MESH.n_panels, 3)),
+                     np.broadcast_to(_air(12.0), (MESH.n_panels, 3))])
+    case = np.array([0, 1, 0, 0, 1])
+    delta = np.radians([[0.0, 0.0], [0.0, 0.0], [10.0, 0.0], [0.0, -15.0], [5.0, 5.0]])
+    onset = rows[case]
+    gamma = system.circulation(onset, deflected_normals(MESH, delta))
+    full = system.bound_loads(gamma, onset, RHO)
+    shared = system.bound_loads(gamma, rows, RHO, case)
+    np.testing.assert_array_equal(shared, full)
+    a = viscous_correction(MESH, full, onset, delta, RHO)
+    b = viscous_correction(MESH, full, rows, delta, RHO, onset_case=case)
+    for name in a.__dataclass_fields__:
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
