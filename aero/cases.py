@@ -30,7 +30,7 @@ import numpy as np
 from aero import propeller as P
 from aero.geometry import AeroGeometry, SurfaceKind
 from aero.mesh import Grid, Mesh, SlipstreamEdge, build_mesh
-from aero.panel import PanelSystem, ring_segments, rotated_normals
+from aero.panel import MeshInfluence, PanelSystem, ring_segments, rotated_normals
 from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
 from aero.slipstream import SlipstreamModel, development_factor, slipstream_velocity
 from aero.vec import cross
@@ -186,22 +186,23 @@ class SolveCache:
     """What the conditions one worker solves can share; results never depend on it.
 
     ``propellers``: power-matched solutions by canonical key (``aero.propeller_cache``),
-    shared by all threads. ``meshes``: meshes with their ring segments
-    (``aero.panel.ring_segments``) by their exact inputs (grid, slipstream edges), the
-    ``max_meshes`` most recent: the edges follow the fundamental rotor problem, which
-    conditions with the same axial and in-plane inflow share (alpha -> -alpha, beta -> -beta,
-    every alpha at beta = +-90 deg, every alpha and beta at V = 0), while their wake
-    directions, hence systems, differ. ``systems``: meshes with their factorised panel
-    systems by their exact inputs (grid, slipstream edges, wake direction), the most recent
-    ones up to ``max_bytes`` of matrices: conditions with the same slipstream edges and
-    freestream direction share one (every alpha and beta at V = 0). Meshes and systems are
-    kept per thread: a multi-threaded OpenBLAS called from two threads on the same factors
-    gave wrong solves in testing. One cache per geometry and settings.
+    shared by all threads. ``meshes``: meshes with what their panel systems share
+    (``aero.panel.MeshInfluence``: ring segments, the influence rows of the rings without a
+    wake) by their exact inputs (grid, slipstream edges), the ``max_meshes`` most recent:
+    the edges follow the fundamental rotor problem, which conditions with the same axial and
+    in-plane inflow share (alpha -> -alpha, beta -> -beta, every alpha at beta = +-90 deg,
+    every alpha and beta at V = 0), while their wake directions, hence systems, differ.
+    ``systems``: meshes with their factorised panel systems by their exact inputs (grid,
+    slipstream edges, wake direction), the most recent ones up to ``max_bytes`` of
+    matrices: conditions with the same slipstream edges and freestream direction share one
+    (every alpha and beta at V = 0). Meshes and systems are kept per thread: a
+    multi-threaded OpenBLAS called from two threads on the same factors gave wrong solves in
+    testing. One cache per geometry and settings.
     """
 
     propellers: PropellerCache = field(default_factory=PropellerCache)
     max_bytes: int = 192 * 2**20  # ~20 medium-grid systems (beta = +-90 deg recurs 35 apart)
-    max_meshes: int = 64  # ~0.2 MB each on the medium grid
+    max_meshes: int = 8  # ~9 MB each on the medium grid (the influence rows)
     _local: threading.local = field(default_factory=threading.local, repr=False)
 
     @property
@@ -213,7 +214,7 @@ class SolveCache:
 
     @property
     def meshes(self) -> dict:
-        """This thread's (mesh, RingSegments) entries by key, oldest first."""
+        """This thread's (mesh, MeshInfluence) entries by key, oldest first."""
         if not hasattr(self._local, "meshes"):
             self._local.meshes = {}
         return self._local.meshes
@@ -231,7 +232,7 @@ class SolveCache:
         return made
 
     def mesh(self, key, build):
-        """The (mesh, RingSegments) stored under ``key``, else ``build()``'s, stored."""
+        """The (mesh, MeshInfluence) stored under ``key``, else ``build()``'s, stored."""
         meshes = self.meshes
         hit = meshes.get(key)
         if hit is not None:
@@ -243,9 +244,9 @@ class SolveCache:
 
 
 def _mesh(geometry: AeroGeometry, grid: str, edges) -> tuple:
-    """The mesh for the slipstream edges and its ring segments."""
+    """The mesh for the slipstream edges and what its panel systems share."""
     mesh = build_mesh(geometry, Grid.parse(grid), edges, reference_edges(geometry))
-    return mesh, ring_segments(mesh)
+    return mesh, MeshInfluence(ring_segments(mesh))
 
 
 def _panel_system(geometry: AeroGeometry, grid: str, edges, free_dir,
@@ -254,8 +255,8 @@ def _panel_system(geometry: AeroGeometry, grid: str, edges, free_dir,
     system for the wake direction."""
     mesh_key = (id(geometry), grid, edges)
     build = lambda: _mesh(geometry, grid, edges)  # noqa: E731
-    mesh, rings = build() if cache is None else cache.mesh(mesh_key, build)
-    return mesh, PanelSystem.build(mesh, free_dir, rings)
+    mesh, shared = build() if cache is None else cache.mesh(mesh_key, build)
+    return mesh, PanelSystem.build(mesh, free_dir, shared)
 
 
 def _normal_wash(mesh: Mesh, onset_cp: np.ndarray, deflect: np.ndarray) -> np.ndarray:

@@ -74,8 +74,8 @@ def _dedupe(keys: np.ndarray):
 @dataclass(frozen=True, eq=False)
 class RingSegments:
     """The finite part of a ``SegmentTable``: it depends on the mesh alone (not on the wake
-    direction), so conditions that share a mesh share it (``PanelSystem.build(...,
-    rings=...)``). ``core`` (P,) is ``panel_core_radius(mesh)``."""
+    direction), so the systems of one mesh share it (``MeshInfluence``). ``core`` (P,) is
+    ``panel_core_radius(mesh)``."""
 
     core: np.ndarray
     seg_a: np.ndarray
@@ -320,6 +320,65 @@ def rotated_normals(normal, hinge_axis, delta_rad) -> np.ndarray:
     return normal * np.cos(d) + cross(hinge_axis, normal) * np.sin(d)
 
 
+def _bound_frames(mesh: Mesh) -> tuple:
+    """Midpoint and vector A -> B of each bound segment, and the unit vectors u (the panel
+    normal made normal to the segment) and w = l x u / |l| across it (``PanelSystem``)."""
+    mid = 0.5 * (mesh.ring_m[:, 0] + mesh.ring_m[:, 1])
+    vec = mesh.ring_m[:, 1] - mesh.ring_m[:, 0]
+    along = vec / np.linalg.norm(vec, axis=1, keepdims=True)
+    u = mesh.normal - np.sum(mesh.normal * along, axis=1, keepdims=True) * along
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    return mid, vec, u, cross(along, u)
+
+
+def _ring_rows(packed: tuple, rows: np.ndarray) -> tuple:
+    """``_packed`` restricted to the rings ``rows``: only the segments they use (renumbered),
+    every leg, their index and weight rows. Each term is the same function of its own
+    segment, so the kernel gives these rings' rows bit for bit as with the whole table."""
+    seg, leg, idx, wgt = packed
+    n_seg, n_leg = seg[0].shape[0], leg[0].shape[0]
+    sub = idx[rows]
+    used = np.unique(sub[sub < n_seg])
+    new = np.empty(n_seg + n_leg + 1, dtype=np.int64)
+    new[used] = np.arange(used.size)
+    new[n_seg:] = used.size + np.arange(n_leg + 1)  # legs, then the zero slot
+    return (tuple(np.ascontiguousarray(x[used]) for x in seg), leg,
+            np.ascontiguousarray(new[sub]), np.ascontiguousarray(wgt[rows]))
+
+
+@dataclass(eq=False)
+class MeshInfluence:
+    """What the panel systems of one mesh share, whatever their wake directions: the ring
+    segments and the influence rows of every ring without a wake. Only the last ring of each
+    strip has horseshoe legs, so only its rows (of the normal-wash matrix and of the
+    bound-midpoint velocities) change with the wake; the others are kept from the first
+    system (``normal_wash_t``, ``bound_t``: ring-major, as ``projected_influence`` gives
+    them) and copied, the same bits as evaluating them again. ~9 MB on the medium grid."""
+
+    rings: RingSegments
+    normal_wash_t: np.ndarray | None = None
+    bound_t: np.ndarray | None = None
+
+    def influence(self, mesh: Mesh, wake: np.ndarray, mid, u, w) -> tuple:
+        """(A^T (P, 1, P), bound velocities (P, 2, P)) for the wake directions ``wake``;
+        the first array is the caller's to overwrite (the LU does)."""
+        packed = _packed(segment_table(mesh, wake, self.rings.core, self.rings))
+        points = (np.ascontiguousarray(mesh.control_point_m.T), np.ascontiguousarray(mid.T))
+        dirs = (np.ascontiguousarray(mesh.normal.T)[None],
+                np.ascontiguousarray(np.stack([u.T, w.T])))
+        if self.normal_wash_t is None:
+            a_t = projected_influence(points[0], dirs[0], *packed)
+            v_bound = projected_influence(points[1], dirs[1], *packed)
+            self.normal_wash_t, self.bound_t = a_t.copy(), v_bound
+            return a_t, v_bound
+        rows = np.flatnonzero(mesh.trailing)
+        part = _ring_rows(packed, rows)
+        a_t, v_bound = self.normal_wash_t.copy(), self.bound_t.copy()
+        a_t[rows] = projected_influence(points[0], dirs[0], *part)
+        v_bound[rows] = projected_influence(points[1], dirs[1], *part)
+        return a_t, v_bound
+
+
 @dataclass(frozen=True, eq=False)
 class PanelSystem:
     """The factorised influence system of a mesh with one wake geometry.
@@ -349,28 +408,20 @@ class PanelSystem:
     upstream: np.ndarray
 
     @classmethod
-    def build(cls, mesh: Mesh, freestream_dir, rings: RingSegments | None = None
+    def build(cls, mesh: Mesh, freestream_dir, shared: MeshInfluence | None = None
               ) -> PanelSystem:
-        """Influence matrices and LU for the wake of ``freestream_dir``; ``rings``: the
-        mesh's ``ring_segments`` when already made (conditions sharing a mesh share them)."""
+        """Influence matrices and LU for the wake of ``freestream_dir``. ``shared``: what
+        the systems of this mesh share (``MeshInfluence``), when several wakes are solved on
+        it: only the rows of the rings with a wake are then evaluated again."""
         wake = wake_directions(mesh, freestream_dir)
-        rings = ring_segments(mesh) if rings is None else rings
-        packed = _packed(segment_table(mesh, wake, rings.core, rings))
-        # ring-major A^T in C order is A in Fortran order: LAPACK factors it without a copy
-        a = projected_influence(np.ascontiguousarray(mesh.control_point_m.T),
-                                np.ascontiguousarray(mesh.normal.T)[None], *packed)[:, 0].T
-        mid = 0.5 * (mesh.ring_m[:, 0] + mesh.ring_m[:, 1])
-        vec = mesh.ring_m[:, 1] - mesh.ring_m[:, 0]
-        along = vec / np.linalg.norm(vec, axis=1, keepdims=True)
-        u = mesh.normal - np.sum(mesh.normal * along, axis=1, keepdims=True) * along
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-        w = cross(along, u)
-        v_bound = projected_influence(np.ascontiguousarray(mid.T),
-                                      np.ascontiguousarray(np.stack([u.T, w.T])), *packed)
+        shared = MeshInfluence(ring_segments(mesh)) if shared is None else shared
+        mid, vec, u, w = _bound_frames(mesh)
+        a_t, v_bound = shared.influence(mesh, wake, mid, u, w)
         first = np.r_[True, mesh.strip[1:] != mesh.strip[:-1]]
         upstream = np.where(first, -1, np.arange(mesh.n_panels) - 1)
+        # ring-major A^T in C order is A in Fortran order: LAPACK factors it without a copy
         return cls(mesh=mesh, wake_dir=wake,
-                   lu=scipy.linalg.lu_factor(a, overwrite_a=True, check_finite=False),
+                   lu=scipy.linalg.lu_factor(a_t[:, 0].T, overwrite_a=True, check_finite=False),
                    bound_u=u, bound_w=w,
                    v_bound_t=v_bound.reshape(mesh.n_panels, -1), bound_mid_m=mid, bound_vec_m=vec,
                    upstream=upstream)

@@ -94,8 +94,9 @@ def test_threads_sharing_a_cache_get_the_serial_results(geometry):
 
 def test_mesh_shared_between_wake_directions_gives_the_same_system(geometry):
     """alpha -> -alpha keeps the rotors' axial and in-plane inflow, so the slipstream edges
-    and the mesh, but turns the wake: a second system on the cached mesh (and its ring
-    segments) equals one built from scratch, bit for bit."""
+    and the mesh, but turns the wake: a second system on the cached mesh (its ring segments,
+    and the influence rows of the rings without a wake copied from the first system) equals
+    one built from scratch, bit for bit."""
     from aero.cases import _panel_system
 
     cache = SolveCache()
