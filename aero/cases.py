@@ -274,6 +274,14 @@ def _normal_wash(mesh: Mesh, onset_cp: np.ndarray, deflect: np.ndarray) -> np.nd
     return out
 
 
+def _panel_sum(force: np.ndarray) -> np.ndarray:
+    """sum_p force_kp: (K, P, 3) -> (K, 3), panel after panel as ``force.sum(1)`` adds them
+    (the same bits), as a row-by-row reduction of the (P, 3K) transpose, which numpy runs
+    several times faster than the reduction over the middle axis."""
+    k, p, c = force.shape
+    return np.ascontiguousarray(force.transpose(1, 0, 2)).reshape(p, k * c).sum(0).reshape(k, c)
+
+
 def _moment_sum(arm: np.ndarray, force: np.ndarray) -> np.ndarray:
     """sum_p arm_p x force_kp: (P, 3) arms and (K, P, 3) forces -> (K, 3)."""
     fx, fy, fz = force[..., 0], force[..., 1], force[..., 2]
@@ -363,9 +371,9 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     prop_m = np.sum([s.moment_body_Nm for s in sols], axis=0) if sols else np.zeros((9, 3))
     prop_f_all = np.concatenate([prop_f, np.repeat(prop_f[:1], n_cases - k_flow, 0)])
     prop_m_all = np.concatenate([prop_m, np.repeat(prop_m[:1], n_cases - k_flow, 0)])
-    fi = f_inv.sum(1) + prop_f_all
+    fi = _panel_sum(f_inv) + prop_f_all
     mi = _moment_sum(arm, f_inv) + prop_m_all
-    fv = visc.panel_force_N.sum(1) + prop_f_all
+    fv = _panel_sum(visc.panel_force_N) + prop_f_all
     mv = _moment_sum(arm, visc.panel_force_N) + prop_m_all
     if geometry.body is not None:
         air = np.concatenate([-vel, np.repeat(-vel[:1], n_cases - k_flow, 0)])

@@ -159,10 +159,11 @@ def _interp_last(x, xp, *fps) -> list[np.ndarray]:
     xb = np.ascontiguousarray(np.broadcast_to(x, shape), dtype=float).ravel()
     xp2 = np.ascontiguousarray(xp, dtype=float).reshape(-1, n)
     i0, t = _bracket(xb, np.ascontiguousarray(rows), xp2)
+    at = rows * n + i0  # flat index of each element's lower station (take: faster than [r, i])
     out = []
     for fp in fps:
-        f2 = np.broadcast_to(fp, xp.shape).reshape(-1, n)
-        f0, f1 = f2[rows, i0], f2[rows, i0 + 1]
+        f2 = np.ascontiguousarray(np.broadcast_to(fp, xp.shape)).reshape(-1)
+        f0, f1 = np.take(f2, at), np.take(f2, at + 1)
         out.append((f0 + t * (f1 - f0)).reshape(shape))
     return out
 
@@ -231,7 +232,11 @@ def slipstream_velocity(
     va = np.where(inside, va, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         w = np.where(inside & (r > 0.0), _f(rotation_sign) * vt / np.where(r > 0.0, r, 1.0), 0.0)
-    v = -va[..., None] * t + w[..., None] * cross(t, r_vec)
+    swirl = cross(t, r_vec)
+    v = np.empty(np.broadcast_shapes(va.shape + (3,), swirl.shape, t.shape))
+    for c in range(3):  # -v'_ia t + w (t x r), a component at a time (faster)
+        np.multiply(-va, t[..., c], out=v[..., c])
+        v[..., c] += w * swirl[..., c]
     return v if freestream is None else v + _f(freestream)
 
 

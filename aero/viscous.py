@@ -128,6 +128,12 @@ def _strip_sum(mat, x: np.ndarray) -> np.ndarray:
     return np.moveaxis(out, 0, 1)
 
 
+def _on_panels(strip_values: np.ndarray, strip: np.ndarray) -> np.ndarray:
+    """(K, S, ...) strip values on each panel, (K, P, ...) (``take``: faster than
+    ``[:, strip]``, the same values)."""
+    return np.take(strip_values, strip, axis=1)
+
+
 def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_rad,
                        density_kgpm3, viscosity_Pas: float = MU_AIR_PAS,
                        inversion: str = "full_circle", onset_case=None) -> ViscousResult:
@@ -180,7 +186,7 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     qa_safe = np.where(moving & (qa > 0), qa, 1.0)
 
     # 2. inviscid strip lift coefficient
-    fl_p = np.einsum("kpc,kpc->kp", f_inv, e_l[:, strip])
+    fl_p = np.einsum("kpc,kpc->kp", f_inv, _on_panels(e_l, strip))
     l_row = _strip_sum(mat, fl_p)
     cl_i = np.where(moving, l_row / qa_safe, 0.0)
 
@@ -217,8 +223,8 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
 
     # 5. extra strip load, shared among the strip's panels; past stall the section drag
     # replaces the inviscid strip drag (the 2-D data hold the whole separated-flow drag)
-    cd_i = np.where(moving, _strip_sum(mat, np.einsum("kpc,kpc->kp", f_inv, e_d[:, strip]))
-                    / qa_safe, 0.0)
+    fd_p = np.einsum("kpc,kpc->kp", f_inv, _on_panels(e_d, strip))
+    cd_i = np.where(moving, _strip_sum(mat, fd_p) / qa_safe, 0.0)
     cd_extra = cd_v - separated * cd_i
     f_strip = ((cl_v - cl_i) * qa)[..., None] * e_l + (cd_extra * qa)[..., None] * e_d
     ring = mesh.ring_m
@@ -227,11 +233,11 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     denom = np.maximum(_strip_sum(mat, np.abs(fl_p)), LIFT_FLOOR * qa)
     denom_safe = np.where(denom > 0, denom, 1.0)
     beta = np.where(denom > 0, np.abs(l_row) / denom_safe, 0.0)
-    share = (np.sign(l_row)[:, strip] * fl_p / denom_safe[:, strip]
-             + (1.0 - beta)[:, strip] * chord_share[None])
+    share = (_on_panels(np.sign(l_row), strip) * fl_p / _on_panels(denom_safe, strip)
+             + _on_panels(1.0 - beta, strip) * chord_share[None])
     extra = np.empty(f_inv.shape)
     for c in range(3):  # share[..., None] * f_strip[:, strip], a component at a time (faster)
-        np.multiply(share, f_strip[:, strip, c], out=extra[..., c])
+        np.multiply(share, _on_panels(f_strip[..., c], strip), out=extra[..., c])
     return ViscousResult(panel_force_N=f_inv + extra, extra_force_N=extra, cl_inviscid=cl_i,
                          cl_viscous=cl_v, cd_viscous=cd_v, alpha_eff_rad=alpha, q_local_Pa=q,
                          lift_dir=e_l, drag_dir=e_d)
