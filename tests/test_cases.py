@@ -161,3 +161,13 @@ def test_differential_throttle_derivative_at_the_throttle_limits(twing, throttle
     fx_diff = d["throttle_diff"]["force_body"][0]
     fx_thr = d["throttle"]["force_body"][0]
     assert abs(fx_diff) < 0.2 * abs(fx_thr)
+
+
+def test_panel_sum_adds_in_panel_order():
+    """``_panel_sum`` is ``force.sum(1)`` bit for bit (the same order of additions, faster)."""
+    from aero.cases import _panel_sum
+
+    rng = np.random.default_rng(3)
+    for k, p in ((1, 1), (33, 618), (5, 17)):
+        x = rng.normal(size=(k, p, 3)) * np.exp(3.0 * rng.normal(size=(k, p, 3)))
+        np.testing.assert_array_equal(_panel_sum(x), x.sum(1))
