@@ -106,6 +106,23 @@ def _section_data(name: str):
     return table, np.log10(table.reynolds), a_pos, a_neg
 
 
+_FLAP_MEMO: dict = {}  # the last few (c_f/c, deflections) -> FlapIncrements
+_FLAP_MEMO_SIZE = 4
+
+
+def _flap_increments(chord_fraction: np.ndarray, delta: np.ndarray):
+    """``flap_increments`` memoised on the exact values: the strips' c_f/c and the cases'
+    deflections (K, S) are the same for every condition that shares a mesh, and the ~40
+    small array operations of the correlations cost more than the look-up. Read-only."""
+    key = (chord_fraction.shape, delta.shape, chord_fraction.tobytes(), delta.tobytes())
+    hit = _FLAP_MEMO.get(key)
+    if hit is None:
+        hit = _FLAP_MEMO[key] = flap_increments(chord_fraction, delta)
+        while len(_FLAP_MEMO) > _FLAP_MEMO_SIZE:
+            _FLAP_MEMO.pop(next(iter(_FLAP_MEMO)), None)
+    return hit
+
+
 def _strip_matrix(mesh: Mesh):
     """How to sum panel values into their strips: the first panel of each strip when the
     strips' panels are contiguous and in strip order (as ``aero.mesh`` builds them), else a
@@ -197,7 +214,7 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     reynolds = np.broadcast_to(rho * speed * mesh.strip_chord_m[None] / viscosity_Pas,
                                speed.shape)
     tau_delta = thin_airfoil_flap_effectiveness(cf) * delta
-    inc = flap_increments(cf, delta)
+    inc = _flap_increments(cf, delta)
 
     cl_v, cd_v, alpha, separated = (np.zeros(speed.shape) for _ in range(4))
     names = np.array(mesh.strip_section, dtype=object)

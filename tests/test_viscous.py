@@ -257,3 +257,16 @@ def test_shared_onset_rows_give_the_same_bits():
     b = viscous_correction(MESH, full, rows, delta, RHO, onset_case=case)
     for name in a.__dataclass_fields__:
         np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+
+
+def test_memoised_flap_increments_equal_fresh_ones():
+    """The memo of ``aero.viscous`` returns what ``flap_increments`` gives, for the same
+    values only (a changed deflection is computed afresh)."""
+    from aero.viscous import _flap_increments
+
+    cf = MESH.strip_flap_chord_fraction[None]
+    delta = np.radians([[0.0], [5.0], [-25.0]]) * np.ones((1, MESH.n_strips))
+    for d in (delta, delta.copy(), delta * 0.5):
+        got, fresh = _flap_increments(cf, d), flap_increments(cf, d)
+        for name in ("dcl0", "dclmax", "dcd0"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(fresh, name))
