@@ -304,20 +304,37 @@ def _w(x) -> np.ndarray:
     return np.array(x, dtype=np.float64, order="C")
 
 
+@functools.lru_cache(maxsize=64)
+def _kernel_model(model: PropellerModel) -> tuple:
+    """The model's arrays as the kernel takes them (``_w`` copies, which it only reads):
+    (e1, e2, e3, the blade and azimuth arrays, the section tables), made once per model
+    rather than at every call."""
+    e1, e2, e3 = (_w(e) for e in model.frame)
+    blade = (_w(model.r_m), _w(model.dr_m), _w(model.chord_m), _w(model.beta_rad),
+             _w(model.sigma), _w(np.cos(model.psi_rad)), _w(np.sin(model.psi_rad)))
+    sec = (_w(model.re_table), _w(model.cl_table), _w(model.cd_table), model.alpha0_rad,
+           model.dalpha_rad)
+    return (e1, e2, e3), blade, sec
+
+
+@functools.lru_cache(maxsize=64)
+def _kernel_engine(eng: EngineCurve | None) -> tuple:
+    """The engine curve's arrays as the kernel takes them (a placeholder without one)."""
+    if eng is None:
+        return np.array([0.0, 1.0]), np.zeros(2), np.zeros(2)
+    return _w(eng.rpm), _w(eng.power_full_W), _w(eng.power_idle_W)
+
+
 def _run_kernel(model: PropellerModel, vel, omg, rho, cg_m, omega0, tau, eng, store, k0):
     """One call of the compiled batch kernel; returns its output arrays by name."""
     prop = model.propeller
     n = vel.shape[0]
-    e1, e2, e3 = (_w(e) for e in model.frame)
+    (e1, e2, e3), blade, sec = _kernel_model(model)
     rel = _w(np.asarray(prop.position_m, float) - np.asarray(cg_m, float))
-    geo = (e1, e2, e3, rel, prop.rotation.sign, _w(model.r_m), _w(model.dr_m),
-           _w(model.chord_m), _w(model.beta_rad), _w(model.sigma), _w(np.cos(model.psi_rad)),
-           _w(np.sin(model.psi_rad)), float(prop.blades), prop.radius_m, prop.hub_radius_m)
-    sec = (_w(model.re_table), _w(model.cl_table), _w(model.cd_table), model.alpha0_rad,
-           model.dalpha_rad)
+    geo = (e1, e2, e3, rel, prop.rotation.sign, *blade, float(prop.blades), prop.radius_m,
+           prop.hub_radius_m)
     match = eng is not None
-    eng_arrays = ((_w(eng.rpm), _w(eng.power_full_W), _w(eng.power_idle_W)) if match else
-                  (np.array([0.0, 1.0]), np.zeros(2), np.zeros(2)))
+    eng_arrays = _kernel_engine(eng)
     rpm_hi = float(eng.rpm[-1]) * 1.5 if match else 1e6
     n_r, n_psi = model.n_radial, model.n_azimuth
     el_shape = (n, n_r, n_psi) if store else (1, 1, 1)
