@@ -253,9 +253,10 @@ def _panel_system(geometry: AeroGeometry, grid: str, edges, free_dir,
                   cache: SolveCache | None = None) -> tuple:
     """The mesh for the slipstream edges (``cache``'s when it has it) and its factorised
     system for the wake direction."""
-    mesh_key = (id(geometry), grid, edges)
-    build = lambda: _mesh(geometry, grid, edges)  # noqa: E731
-    mesh, shared = build() if cache is None else cache.mesh(mesh_key, build)
+    if cache is None:
+        mesh = build_mesh(geometry, Grid.parse(grid), edges, reference_edges(geometry))
+        return mesh, PanelSystem.build(mesh, free_dir)
+    mesh, shared = cache.mesh((id(geometry), grid, edges), lambda: _mesh(geometry, grid, edges))
     return mesh, PanelSystem.build(mesh, free_dir, shared)
 
 

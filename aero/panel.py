@@ -358,6 +358,7 @@ class MeshInfluence:
     rings: RingSegments
     normal_wash_t: np.ndarray | None = None
     bound_t: np.ndarray | None = None
+    keep: bool = True  # False: one system only, nothing to keep (no copy)
 
     def influence(self, mesh: Mesh, wake: np.ndarray, mid, u, w) -> tuple:
         """(A^T (P, 1, P), bound velocities (P, 2, P)) for the wake directions ``wake``;
@@ -369,7 +370,8 @@ class MeshInfluence:
         if self.normal_wash_t is None:
             a_t = projected_influence(points[0], dirs[0], *packed)
             v_bound = projected_influence(points[1], dirs[1], *packed)
-            self.normal_wash_t, self.bound_t = a_t.copy(), v_bound
+            if self.keep:
+                self.normal_wash_t, self.bound_t = a_t.copy(), v_bound
             return a_t, v_bound
         rows = np.flatnonzero(mesh.trailing)
         part = _ring_rows(packed, rows)
@@ -414,7 +416,7 @@ class PanelSystem:
         the systems of this mesh share (``MeshInfluence``), when several wakes are solved on
         it: only the rows of the rings with a wake are then evaluated again."""
         wake = wake_directions(mesh, freestream_dir)
-        shared = MeshInfluence(ring_segments(mesh)) if shared is None else shared
+        shared = MeshInfluence(ring_segments(mesh), keep=False) if shared is None else shared
         mid, vec, u, w = _bound_frames(mesh)
         a_t, v_bound = shared.influence(mesh, wake, mid, u, w)
         first = np.r_[True, mesh.strip[1:] != mesh.strip[:-1]]
