@@ -30,7 +30,7 @@ import numpy as np
 from aero import propeller as P
 from aero.geometry import AeroGeometry, SurfaceKind
 from aero.mesh import Grid, Mesh, SlipstreamEdge, build_mesh
-from aero.panel import PanelSystem, rotated_normals
+from aero.panel import MeshInfluence, PanelSystem, ring_segments, rotated_normals
 from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
 from aero.slipstream import SlipstreamModel, development_factor, slipstream_velocity
 from aero.vec import cross
@@ -186,16 +186,23 @@ class SolveCache:
     """What the conditions one worker solves can share; results never depend on it.
 
     ``propellers``: power-matched solutions by canonical key (``aero.propeller_cache``),
-    shared by all threads. ``systems``: meshes with their factorised panel systems by their
-    exact inputs (grid, slipstream edges, wake direction), the most recent ones up to
-    ``max_bytes`` of matrices: conditions with the same slipstream edges and freestream
-    direction share one (every alpha and beta at V = 0). Systems are kept per thread: a
+    shared by all threads. ``meshes``: meshes with what their panel systems share
+    (``aero.panel.MeshInfluence``: ring segments, the influence rows of the rings without a
+    wake) by their exact inputs (grid, slipstream edges), the ``max_meshes`` most recent:
+    the edges follow the fundamental rotor problem, which conditions with the same axial and
+    in-plane inflow share (alpha -> -alpha, beta -> -beta, every alpha at beta = +-90 deg,
+    every alpha and beta at V = 0), while their wake directions, hence systems, differ.
+    ``systems``: meshes with their factorised panel systems by their exact inputs (grid,
+    slipstream edges, wake direction), the most recent ones up to ``max_bytes`` of
+    matrices: conditions with the same slipstream edges and freestream direction share one
+    (every alpha and beta at V = 0). Meshes and systems are kept per thread: a
     multi-threaded OpenBLAS called from two threads on the same factors gave wrong solves in
     testing. One cache per geometry and settings.
     """
 
     propellers: PropellerCache = field(default_factory=PropellerCache)
     max_bytes: int = 192 * 2**20  # ~20 medium-grid systems (beta = +-90 deg recurs 35 apart)
+    max_meshes: int = 8  # ~9 MB each on the medium grid (the influence rows)
     _local: threading.local = field(default_factory=threading.local, repr=False)
 
     @property
@@ -204,6 +211,13 @@ class SolveCache:
         if not hasattr(self._local, "systems"):
             self._local.systems = {}
         return self._local.systems
+
+    @property
+    def meshes(self) -> dict:
+        """This thread's (mesh, MeshInfluence) entries by key, oldest first."""
+        if not hasattr(self._local, "meshes"):
+            self._local.meshes = {}
+        return self._local.meshes
 
     def system(self, key, build):
         """The (mesh, PanelSystem) stored under ``key``, else ``build()``'s, stored."""
@@ -217,11 +231,33 @@ class SolveCache:
             systems.pop(next(iter(systems)))
         return made
 
+    def mesh(self, key, build):
+        """The (mesh, MeshInfluence) stored under ``key``, else ``build()``'s, stored."""
+        meshes = self.meshes
+        hit = meshes.get(key)
+        if hit is not None:
+            return hit
+        made = meshes[key] = build()
+        while len(meshes) > self.max_meshes:
+            meshes.pop(next(iter(meshes)))
+        return made
 
-def _panel_system(geometry: AeroGeometry, grid: str, edges, free_dir) -> tuple:
-    """The mesh for the slipstream edges and its factorised system for the wake direction."""
+
+def _mesh(geometry: AeroGeometry, grid: str, edges) -> tuple:
+    """The mesh for the slipstream edges and what its panel systems share."""
     mesh = build_mesh(geometry, Grid.parse(grid), edges, reference_edges(geometry))
-    return mesh, PanelSystem.build(mesh, free_dir)
+    return mesh, MeshInfluence(ring_segments(mesh))
+
+
+def _panel_system(geometry: AeroGeometry, grid: str, edges, free_dir,
+                  cache: SolveCache | None = None) -> tuple:
+    """The mesh for the slipstream edges (``cache``'s when it has it) and its factorised
+    system for the wake direction."""
+    if cache is None:
+        mesh = build_mesh(geometry, Grid.parse(grid), edges, reference_edges(geometry))
+        return mesh, PanelSystem.build(mesh, free_dir)
+    mesh, shared = cache.mesh((id(geometry), grid, edges), lambda: _mesh(geometry, grid, edges))
+    return mesh, PanelSystem.build(mesh, free_dir, shared)
 
 
 def _normal_wash(mesh: Mesh, onset_cp: np.ndarray, deflect: np.ndarray) -> np.ndarray:
@@ -237,6 +273,14 @@ def _normal_wash(mesh: Mesh, onset_cp: np.ndarray, deflect: np.ndarray) -> np.nd
     n = rotated_normals(mesh.normal[p], mesh.hinge_axis[p], delta[k, p])
     out[n_flow + k, p] = -np.sum(onset_cp[0, p] * n, axis=1)
     return out
+
+
+def _panel_sum(force: np.ndarray) -> np.ndarray:
+    """sum_p force_kp: (K, P, 3) -> (K, 3), panel after panel as ``force.sum(1)`` adds them
+    (the same bits), as a row-by-row reduction of the (P, 3K) transpose, which numpy runs
+    several times faster than the reduction over the middle axis."""
+    k, p, c = force.shape
+    return np.ascontiguousarray(force.transpose(1, 0, 2)).reshape(p, k * c).sum(0).reshape(k, c)
 
 
 def _moment_sum(arm: np.ndarray, force: np.ndarray) -> np.ndarray:
@@ -280,7 +324,7 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     free_dir = np.round(v_air / speed, 12) + 0.0 if speed > 0.5 else np.zeros(3)
     key = (id(geometry), settings.grid, edges, tuple(free_dir.tolist()))
     mesh, system = cache.system(key, lambda: _panel_system(geometry, settings.grid, edges,
-                                                           free_dir))
+                                                           free_dir, cache))
     # onset at control points and bound midpoints for the 9 flow cases
     kinds = {s.name: s.kind for s in geometry.surfaces}
     blown = np.array([kinds.get(n) in (SurfaceKind.WING, SurfaceKind.FIN)
@@ -316,19 +360,21 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     deflect = np.array(deflect)
     k_flow = 9
     n_cases = len(names)
-    mid_all = np.concatenate([onset_mid, np.broadcast_to(onset_mid[:1], (n_cases - k_flow,
-                                                                         *onset_mid.shape[1:]))])
+    # the control cases see the fundamental onset: loads and corrections project it once
+    onset_case = np.r_[np.arange(k_flow), np.zeros(n_cases - k_flow, dtype=int)]
+    onset_mid = np.ascontiguousarray(onset_mid)
     gamma = system.solve(_normal_wash(mesh, onset_cp, deflect))
-    f_inv = system.bound_loads(gamma, mid_all, cond.density_kgpm3)
-    visc = viscous_correction(mesh, f_inv, mid_all, deflect, cond.density_kgpm3)
+    f_inv = system.bound_loads(gamma, onset_mid, cond.density_kgpm3, onset_case)
+    visc = viscous_correction(mesh, f_inv, onset_mid, deflect, cond.density_kgpm3,
+                              onset_case=onset_case)
     arm = system.bound_mid_m - cg
     prop_f = np.sum([s.force_body_N for s in sols], axis=0) if sols else np.zeros((9, 3))
     prop_m = np.sum([s.moment_body_Nm for s in sols], axis=0) if sols else np.zeros((9, 3))
     prop_f_all = np.concatenate([prop_f, np.repeat(prop_f[:1], n_cases - k_flow, 0)])
     prop_m_all = np.concatenate([prop_m, np.repeat(prop_m[:1], n_cases - k_flow, 0)])
-    fi = f_inv.sum(1) + prop_f_all
+    fi = _panel_sum(f_inv) + prop_f_all
     mi = _moment_sum(arm, f_inv) + prop_m_all
-    fv = visc.panel_force_N.sum(1) + prop_f_all
+    fv = _panel_sum(visc.panel_force_N) + prop_f_all
     mv = _moment_sum(arm, visc.panel_force_N) + prop_m_all
     if geometry.body is not None:
         air = np.concatenate([-vel, np.repeat(-vel[:1], n_cases - k_flow, 0)])
@@ -339,9 +385,8 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
         body_c = np.array([geometry.body.nose_x_m - 0.5 * geometry.body.length_m, 0.0, 0.0])
         mv = mv + cross(body_c - cg, drag)
     strips = {"steps": steps, "diff_shift": diff_shift, "controls": controls, "viscous": visc,
-              "gamma": gamma,
-              "onset_mid": mid_all, "inviscid_panel_force": f_inv, "slipstreams": slips,
-              "propellers": sols}
+              "gamma": gamma, "onset_mid": onset_mid[onset_case], "inviscid_panel_force": f_inv,
+              "slipstreams": slips, "propellers": sols}
     return ConditionResult(
         condition=cond, case_names=tuple(names), inviscid_force_N=fi, inviscid_moment_Nm=mi,
         viscous_force_N=fv, viscous_moment_Nm=mv, propeller_force_N=prop_f,

@@ -71,8 +71,28 @@ def _dedupe(keys: np.ndarray):
     return order[new], inverse
 
 
-def segment_table(mesh: Mesh, wake_dir: np.ndarray, core: np.ndarray) -> SegmentTable:
-    """Each vortex segment of the mesh once, with the rings' incidence (see ``SegmentTable``)."""
+@dataclass(frozen=True, eq=False)
+class RingSegments:
+    """The finite part of a ``SegmentTable``: it depends on the mesh alone (not on the wake
+    direction), so the systems of one mesh share it (``MeshInfluence``). ``core`` (P,) is
+    ``panel_core_radius(mesh)``."""
+
+    core: np.ndarray
+    seg_a: np.ndarray
+    seg_b: np.ndarray
+    seg_core2: np.ndarray
+    ring_seg: np.ndarray
+    ring_sign: np.ndarray
+
+
+def _nm(x: np.ndarray) -> np.ndarray:
+    """Integer nanometre coordinates, for matching shared end points exactly."""
+    return np.round(x * 1e9).astype(np.int64)
+
+
+def ring_segments(mesh: Mesh, core: np.ndarray | None = None) -> RingSegments:
+    """Each finite vortex segment of the mesh once, with the rings' incidence."""
+    core = panel_core_radius(mesh) if core is None else core
     ring = mesh.ring_m
     n = ring.shape[0]
     corner = [(0, 1), (1, 2), (2, 3), (3, 0)]  # A->B, B->C, C->D, D->A
@@ -82,8 +102,7 @@ def segment_table(mesh: Mesh, wake_dir: np.ndarray, core: np.ndarray) -> Segment
     slot = np.repeat(np.arange(4), n)
     keep = ~((slot == 2) & np.tile(mesh.trailing, 4))  # a horseshoe has no C->D segment
     starts, ends, owner, slot = starts[keep], ends[keep], owner[keep], slot[keep]
-    q = lambda x: np.round(x * 1e9).astype(np.int64)  # noqa: E731 (nm grid for matching)
-    ks, ke = q(starts), q(ends)
+    ks, ke = _nm(starts), _nm(ends)
     forward = np.all(ks == ke, axis=1) | _lexless(ks, ke)
     lo = np.where(forward[:, None], ks, ke)
     hi = np.where(forward[:, None], ke, ks)
@@ -96,19 +115,29 @@ def segment_table(mesh: Mesh, wake_dir: np.ndarray, core: np.ndarray) -> Segment
     ring_sign = np.zeros((n, 4))
     ring_seg[owner, slot] = inv
     ring_sign[owner, slot] = np.where(forward, 1.0, -1.0)
+    return RingSegments(core, seg_a, seg_b, seg_core2, ring_seg, ring_sign)
+
+
+def segment_table(mesh: Mesh, wake_dir: np.ndarray, core: np.ndarray,
+                  rings: RingSegments | None = None) -> SegmentTable:
+    """Each vortex segment of the mesh once, with the rings' incidence (see ``SegmentTable``);
+    ``rings``: the mesh's ``ring_segments`` when already made (same ``core``)."""
+    rings = ring_segments(mesh, core) if rings is None else rings
+    ring = mesh.ring_m
+    n = ring.shape[0]
     # horseshoe legs: from C (+) and from D (-), along the ring's wake direction
     te = np.flatnonzero(mesh.trailing)
     pts = np.concatenate([ring[te, 2], ring[te, 3]])
     dirs = np.concatenate([wake_dir[te], wake_dir[te]])
-    first_l, inv_l = _dedupe(np.concatenate([q(pts), q(dirs)], 1))
+    first_l, inv_l = _dedupe(np.concatenate([_nm(pts), _nm(dirs)], 1))
     leg_core2 = np.full(first_l.size, np.inf)
     np.minimum.at(leg_core2, inv_l, np.concatenate([core[te], core[te]]) ** 2)
     ring_leg = -np.ones((n, 2), dtype=np.int64)
     ring_leg_sign = np.zeros((n, 2))
     ring_leg[te, 0], ring_leg[te, 1] = inv_l[:te.size], inv_l[te.size:]
     ring_leg_sign[te, 0], ring_leg_sign[te, 1] = 1.0, -1.0
-    return SegmentTable(seg_a, seg_b, seg_core2, pts[first_l], dirs[first_l], leg_core2,
-                        ring_seg, ring_sign, ring_leg, ring_leg_sign)
+    return SegmentTable(rings.seg_a, rings.seg_b, rings.seg_core2, pts[first_l], dirs[first_l],
+                        leg_core2, rings.ring_seg, rings.ring_sign, ring_leg, ring_leg_sign)
 
 
 def _lexless(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -291,6 +320,67 @@ def rotated_normals(normal, hinge_axis, delta_rad) -> np.ndarray:
     return normal * np.cos(d) + cross(hinge_axis, normal) * np.sin(d)
 
 
+def _bound_frames(mesh: Mesh) -> tuple:
+    """Midpoint and vector A -> B of each bound segment, and the unit vectors u (the panel
+    normal made normal to the segment) and w = l x u / |l| across it (``PanelSystem``)."""
+    mid = 0.5 * (mesh.ring_m[:, 0] + mesh.ring_m[:, 1])
+    vec = mesh.ring_m[:, 1] - mesh.ring_m[:, 0]
+    along = vec / np.linalg.norm(vec, axis=1, keepdims=True)
+    u = mesh.normal - np.sum(mesh.normal * along, axis=1, keepdims=True) * along
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    return mid, vec, u, cross(along, u)
+
+
+def _ring_rows(packed: tuple, rows: np.ndarray) -> tuple:
+    """``_packed`` restricted to the rings ``rows``: only the segments they use (renumbered),
+    every leg, their index and weight rows. Each term is the same function of its own
+    segment, so the kernel gives these rings' rows bit for bit as with the whole table."""
+    seg, leg, idx, wgt = packed
+    n_seg, n_leg = seg[0].shape[0], leg[0].shape[0]
+    sub = idx[rows]
+    used = np.unique(sub[sub < n_seg])
+    new = np.empty(n_seg + n_leg + 1, dtype=np.int64)
+    new[used] = np.arange(used.size)
+    new[n_seg:] = used.size + np.arange(n_leg + 1)  # legs, then the zero slot
+    return (tuple(np.ascontiguousarray(x[used]) for x in seg), leg,
+            np.ascontiguousarray(new[sub]), np.ascontiguousarray(wgt[rows]))
+
+
+@dataclass(eq=False)
+class MeshInfluence:
+    """What the panel systems of one mesh share, whatever their wake directions: the ring
+    segments and the influence rows of every ring without a wake. Only the last ring of each
+    strip has horseshoe legs, so only its rows (of the normal-wash matrix and of the
+    bound-midpoint velocities) change with the wake; the others are kept from the first
+    system (``normal_wash_t``, ``bound_t``: ring-major, as ``projected_influence`` gives
+    them) and copied, the same bits as evaluating them again. ~9 MB on the medium grid."""
+
+    rings: RingSegments
+    normal_wash_t: np.ndarray | None = None
+    bound_t: np.ndarray | None = None
+    keep: bool = True  # False: one system only, nothing to keep (no copy)
+
+    def influence(self, mesh: Mesh, wake: np.ndarray, mid, u, w) -> tuple:
+        """(A^T (P, 1, P), bound velocities (P, 2, P)) for the wake directions ``wake``;
+        the first array is the caller's to overwrite (the LU does)."""
+        packed = _packed(segment_table(mesh, wake, self.rings.core, self.rings))
+        points = (np.ascontiguousarray(mesh.control_point_m.T), np.ascontiguousarray(mid.T))
+        dirs = (np.ascontiguousarray(mesh.normal.T)[None],
+                np.ascontiguousarray(np.stack([u.T, w.T])))
+        if self.normal_wash_t is None:
+            a_t = projected_influence(points[0], dirs[0], *packed)
+            v_bound = projected_influence(points[1], dirs[1], *packed)
+            if self.keep:
+                self.normal_wash_t, self.bound_t = a_t.copy(), v_bound
+            return a_t, v_bound
+        rows = np.flatnonzero(mesh.trailing)
+        part = _ring_rows(packed, rows)
+        a_t, v_bound = self.normal_wash_t.copy(), self.bound_t.copy()
+        a_t[rows] = projected_influence(points[0], dirs[0], *part)
+        v_bound[rows] = projected_influence(points[1], dirs[1], *part)
+        return a_t, v_bound
+
+
 @dataclass(frozen=True, eq=False)
 class PanelSystem:
     """The factorised influence system of a mesh with one wake geometry.
@@ -320,24 +410,20 @@ class PanelSystem:
     upstream: np.ndarray
 
     @classmethod
-    def build(cls, mesh: Mesh, freestream_dir) -> PanelSystem:
+    def build(cls, mesh: Mesh, freestream_dir, shared: MeshInfluence | None = None
+              ) -> PanelSystem:
+        """Influence matrices and LU for the wake of ``freestream_dir``. ``shared``: what
+        the systems of this mesh share (``MeshInfluence``), when several wakes are solved on
+        it: only the rows of the rings with a wake are then evaluated again."""
         wake = wake_directions(mesh, freestream_dir)
-        packed = _packed(segment_table(mesh, wake, panel_core_radius(mesh)))
-        # ring-major A^T in C order is A in Fortran order: LAPACK factors it without a copy
-        a = projected_influence(np.ascontiguousarray(mesh.control_point_m.T),
-                                np.ascontiguousarray(mesh.normal.T)[None], *packed)[:, 0].T
-        mid = 0.5 * (mesh.ring_m[:, 0] + mesh.ring_m[:, 1])
-        vec = mesh.ring_m[:, 1] - mesh.ring_m[:, 0]
-        along = vec / np.linalg.norm(vec, axis=1, keepdims=True)
-        u = mesh.normal - np.sum(mesh.normal * along, axis=1, keepdims=True) * along
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-        w = cross(along, u)
-        v_bound = projected_influence(np.ascontiguousarray(mid.T),
-                                      np.ascontiguousarray(np.stack([u.T, w.T])), *packed)
+        shared = MeshInfluence(ring_segments(mesh), keep=False) if shared is None else shared
+        mid, vec, u, w = _bound_frames(mesh)
+        a_t, v_bound = shared.influence(mesh, wake, mid, u, w)
         first = np.r_[True, mesh.strip[1:] != mesh.strip[:-1]]
         upstream = np.where(first, -1, np.arange(mesh.n_panels) - 1)
+        # ring-major A^T in C order is A in Fortran order: LAPACK factors it without a copy
         return cls(mesh=mesh, wake_dir=wake,
-                   lu=scipy.linalg.lu_factor(a, overwrite_a=True, check_finite=False),
+                   lu=scipy.linalg.lu_factor(a_t[:, 0].T, overwrite_a=True, check_finite=False),
                    bound_u=u, bound_w=w,
                    v_bound_t=v_bound.reshape(mesh.n_panels, -1), bound_mid_m=mid, bound_vec_m=vec,
                    upstream=upstream)
@@ -356,15 +442,28 @@ class PanelSystem:
         rhs = np.atleast_2d(np.asarray(rhs, dtype=float))
         return scipy.linalg.lu_solve(self.lu, rhs.T, check_finite=False).T
 
-    def bound_loads(self, gamma, onset_mid, density_kgpm3) -> np.ndarray:
-        """Kutta-Joukowski force on each bound segment (K, P, 3), N."""
+    def bound_loads(self, gamma, onset_mid, density_kgpm3, onset_case=None) -> np.ndarray:
+        """Kutta-Joukowski force on each bound segment (K, P, 3), N, for ring strengths
+        ``gamma`` (K, P) and the onset at the bound midpoints ``onset_mid``: (K, P, 3) (or
+        broadcasting), or (F, P, 3) distinct rows with ``onset_case`` (K,) the row of each
+        case (the control cases share the fundamental onset: its projections are made once;
+        the same bits either way)."""
         gamma = np.atleast_2d(gamma)
         g_up = np.where(self.upstream >= 0, gamma[:, np.maximum(self.upstream, 0)], 0.0)
         g_bound = gamma - g_up
         n = self.v_bound_t.shape[0]
         induced = gamma @ self.v_bound_t  # (K, 2P): along u, then along w
-        onset = np.broadcast_to(np.asarray(onset_mid, dtype=float), (gamma.shape[0], n, 3))
-        v_u = np.einsum("kpc,pc->kp", onset, self.bound_u) + induced[:, :n]
-        v_w = np.einsum("kpc,pc->kp", onset, self.bound_w) + induced[:, n:]
+        onset = np.asarray(onset_mid, dtype=float)
+        if onset_case is None:
+            onset, rows = np.broadcast_to(onset, (gamma.shape[0], n, 3)), slice(None)
+        else:
+            rows = np.asarray(onset_case)
+        v_u = np.einsum("kpc,pc->kp", onset, self.bound_u)[rows] + induced[:, :n]
+        v_w = np.einsum("kpc,pc->kp", onset, self.bound_w)[rows] + induced[:, n:]
         scale = density_kgpm3 * g_bound * np.linalg.norm(self.bound_vec_m, axis=1)
-        return (scale * v_w)[..., None] * self.bound_u + (-scale * v_u)[..., None] * self.bound_w
+        along_u, along_w = scale * v_w, -scale * v_u
+        out = np.empty(gamma.shape + (3,))
+        for c in range(3):  # (along_u u + along_w w), a component at a time (faster)
+            np.multiply(along_u, self.bound_u[:, c], out=out[..., c])
+            out[..., c] += along_w * self.bound_w[:, c]
+        return out

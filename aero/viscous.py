@@ -106,6 +106,23 @@ def _section_data(name: str):
     return table, np.log10(table.reynolds), a_pos, a_neg
 
 
+_FLAP_MEMO: dict = {}  # the last few (c_f/c, deflections) -> FlapIncrements
+_FLAP_MEMO_SIZE = 4
+
+
+def _flap_increments(chord_fraction: np.ndarray, delta: np.ndarray):
+    """``flap_increments`` memoised on the exact values: the strips' c_f/c and the cases'
+    deflections (K, S) are the same for every condition that shares a mesh, and the ~40
+    small array operations of the correlations cost more than the look-up. Read-only."""
+    key = (chord_fraction.shape, delta.shape, chord_fraction.tobytes(), delta.tobytes())
+    hit = _FLAP_MEMO.get(key)
+    if hit is None:
+        hit = _FLAP_MEMO[key] = flap_increments(chord_fraction, delta)
+        while len(_FLAP_MEMO) > _FLAP_MEMO_SIZE:
+            _FLAP_MEMO.pop(next(iter(_FLAP_MEMO)), None)
+    return hit
+
+
 def _strip_matrix(mesh: Mesh):
     """How to sum panel values into their strips: the first panel of each strip when the
     strips' panels are contiguous and in strip order (as ``aero.mesh`` builds them), else a
@@ -128,9 +145,15 @@ def _strip_sum(mat, x: np.ndarray) -> np.ndarray:
     return np.moveaxis(out, 0, 1)
 
 
+def _on_panels(strip_values: np.ndarray, strip: np.ndarray) -> np.ndarray:
+    """(K, S, ...) strip values on each panel, (K, P, ...) (``take``: faster than
+    ``[:, strip]``, the same values)."""
+    return np.take(strip_values, strip, axis=1)
+
+
 def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_rad,
                        density_kgpm3, viscosity_Pas: float = MU_AIR_PAS,
-                       inversion: str = "full_circle") -> ViscousResult:
+                       inversion: str = "full_circle", onset_case=None) -> ViscousResult:
     """Strip-wise 2-D corrections (module docstring, steps 1-5) of K load cases.
 
     Args:
@@ -142,12 +165,20 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
         density_kgpm3: scalar or (K,).
         viscosity_Pas: dynamic viscosity for the strip Reynolds number.
         inversion: ``"full_circle"`` (default) or ``"linear"`` (Eq. 6 literally).
+        onset_case: (K,) row of ``onset_mid_mps`` (then (F, P, 3), its distinct rows) that
+            each case uses: the section velocities, directions and dynamic pressures of
+            cases with one onset (the control cases share the fundamental one) are made
+            once; the same bits either way.
     """
     if inversion not in ("full_circle", "linear"):
         raise ValueError(f"inversion {inversion!r}: expected 'full_circle' or 'linear'")
     f_inv = np.asarray(inviscid_force_N, dtype=float)
     k = f_inv.shape[0]
-    onset = np.broadcast_to(np.asarray(onset_mid_mps, dtype=float), f_inv.shape)
+    onset = np.asarray(onset_mid_mps, dtype=float)
+    if onset_case is None:
+        onset, rows = np.broadcast_to(onset, f_inv.shape), slice(None)
+    else:
+        rows = np.asarray(onset_case)
     nc = mesh.strip_control_weight.shape[1]
     defl = np.broadcast_to(np.atleast_2d(np.asarray(deflection_rad, dtype=float)), (k, nc))
     rho = np.asarray(density_kgpm3, dtype=float)
@@ -156,7 +187,7 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     strip = mesh.strip
     n_pan = np.maximum(np.bincount(strip, minlength=mesh.n_strips), 1)
 
-    # 1. section velocity, directions, dynamic pressure
+    # 1. section velocity, directions, dynamic pressure (per distinct onset row)
     span = mesh.strip_span_dir[None]
     v = _strip_sum(mat, onset) / n_pan[None, :, None]
     v = v - np.sum(v * span, axis=-1, keepdims=True) * span
@@ -164,13 +195,15 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     moving = speed >= STILL_AIR_MPS
     inv_speed = np.where(moving, 1.0 / np.where(moving, speed, 1.0), 0.0)
     e_d = v * inv_speed[..., None]
-    e_l = cross(v, span) * inv_speed[..., None]
+    e_l = (cross(v, span) * inv_speed[..., None])[rows]
+    cos_geo = np.sum(e_d * mesh.strip_chord_dir[None], axis=-1)[rows]
+    e_d, speed, moving = e_d[rows], speed[rows], moving[rows]
     q = np.where(moving, 0.5 * rho * speed**2, 0.0)
     qa = q * (mesh.strip_chord_m * mesh.strip_width_m)[None]
     qa_safe = np.where(moving & (qa > 0), qa, 1.0)
 
     # 2. inviscid strip lift coefficient
-    fl_p = np.einsum("kpc,kpc->kp", f_inv, e_l[:, strip])
+    fl_p = np.einsum("kpc,kpc->kp", f_inv, _on_panels(e_l, strip))
     l_row = _strip_sum(mat, fl_p)
     cl_i = np.where(moving, l_row / qa_safe, 0.0)
 
@@ -180,9 +213,8 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     slope = 2.0 * np.pi * np.cos(mesh.strip_sweep_rad)[None]
     reynolds = np.broadcast_to(rho * speed * mesh.strip_chord_m[None] / viscosity_Pas,
                                speed.shape)
-    cos_geo = np.sum(e_d * mesh.strip_chord_dir[None], axis=-1)
     tau_delta = thin_airfoil_flap_effectiveness(cf) * delta
-    inc = flap_increments(cf, delta)
+    inc = _flap_increments(cf, delta)
 
     cl_v, cd_v, alpha, separated = (np.zeros(speed.shape) for _ in range(4))
     names = np.array(mesh.strip_section, dtype=object)
@@ -208,8 +240,8 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
 
     # 5. extra strip load, shared among the strip's panels; past stall the section drag
     # replaces the inviscid strip drag (the 2-D data hold the whole separated-flow drag)
-    cd_i = np.where(moving, _strip_sum(mat, np.einsum("kpc,kpc->kp", f_inv, e_d[:, strip]))
-                    / qa_safe, 0.0)
+    fd_p = np.einsum("kpc,kpc->kp", f_inv, _on_panels(e_d, strip))
+    cd_i = np.where(moving, _strip_sum(mat, fd_p) / qa_safe, 0.0)
     cd_extra = cd_v - separated * cd_i
     f_strip = ((cl_v - cl_i) * qa)[..., None] * e_l + (cd_extra * qa)[..., None] * e_d
     ring = mesh.ring_m
@@ -218,9 +250,11 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     denom = np.maximum(_strip_sum(mat, np.abs(fl_p)), LIFT_FLOOR * qa)
     denom_safe = np.where(denom > 0, denom, 1.0)
     beta = np.where(denom > 0, np.abs(l_row) / denom_safe, 0.0)
-    share = (np.sign(l_row)[:, strip] * fl_p / denom_safe[:, strip]
-             + (1.0 - beta)[:, strip] * chord_share[None])
-    extra = share[..., None] * f_strip[:, strip]
+    share = (_on_panels(np.sign(l_row), strip) * fl_p / _on_panels(denom_safe, strip)
+             + _on_panels(1.0 - beta, strip) * chord_share[None])
+    extra = np.empty(f_inv.shape)
+    for c in range(3):  # share[..., None] * f_strip[:, strip], a component at a time (faster)
+        np.multiply(share, _on_panels(f_strip[..., c], strip), out=extra[..., c])
     return ViscousResult(panel_force_N=f_inv + extra, extra_force_N=extra, cl_inviscid=cl_i,
                          cl_viscous=cl_v, cd_viscous=cd_v, alpha_eff_rad=alpha, q_local_Pa=q,
                          lift_dir=e_l, drag_dir=e_d)
