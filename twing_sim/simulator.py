@@ -281,9 +281,10 @@ class Simulator:
         if self.single:
             x0, rpm0, defl0 = self._rows0
             x = x0.copy()
-            s.__dict__.update(t_s=t, position_ned_m=x[0:3], velocity_ned_mps=x[3:6],
-                              quat_body_to_ned_wxyz=x[6:10], omega_body_radps=x[10:13],
-                              rpm=rpm0.copy(), surface_deflection_rad=defl0.copy())
+            d = s.__dict__
+            d["t_s"], d["position_ned_m"], d["velocity_ned_mps"] = t, x[0:3], x[3:6]
+            d["quat_body_to_ned_wxyz"], d["omega_body_radps"] = x[6:10], x[10:13]
+            d["rpm"], d["surface_deflection_rad"] = rpm0.copy(), defl0.copy()
             return s
         x = self._x.copy()
         s.__dict__.update(t_s=np.full(self.n, t), position_ned_m=x[:, 0:3],

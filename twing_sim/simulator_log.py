@@ -36,6 +36,7 @@ class LogBlocks:
         self.blocks: list[tuple] = []  # full blocks, then the one being filled
         self.filled: list[int] = []  # rows used in each block
         self.rows = 0  # rows logged
+        self._block, self._row, self._room = (), 0, 0  # the block being filled, its next row
 
     def empty(self, rows: int) -> tuple:
         """A new block of ``rows`` rows (uninitialised), in ``LOG_KEYS`` order."""
@@ -47,21 +48,25 @@ class LogBlocks:
 
     def reserve(self, k: int) -> tuple[tuple, int, int]:
         """Room for up to ``k`` rows: (block, first free row, rows that fit, 1..k)."""
-        if self.blocks and self.filled[-1] < len(self.blocks[-1][0]):
-            row0 = self.filled[-1]
-            return self.blocks[-1], row0, min(k, len(self.blocks[-1][0]) - row0)
+        room = self._room
+        if room > 0:  # the block being filled has room (every step() but one in many)
+            return self._block, self._row, k if k <= room else room
         if not self.keep:
             self.blocks, self.filled = [self.empty(max(k, MIN_BLOCK_ROWS))], [0]
-            return self.blocks[-1], 0, k
-        grow = min(max(self.rows // 2, MIN_BLOCK_ROWS), self.max_rows)
-        self.blocks.append(self.empty(max(min(k, self.max_rows), grow)))
-        self.filled.append(0)
-        return self.blocks[-1], 0, min(k, len(self.blocks[-1][0]))
+        else:
+            grow = min(max(self.rows // 2, MIN_BLOCK_ROWS), self.max_rows)
+            self.blocks.append(self.empty(max(min(k, self.max_rows), grow)))
+            self.filled.append(0)
+        self._block, self._row = self.blocks[-1], 0
+        self._room = len(self._block[0])
+        return self._block, 0, min(k, self._room)
 
     def commit(self, rows: int) -> None:
         """The kernel wrote ``rows`` rows at the reserved place."""
         if self.keep:
-            self.filled[-1] += rows
+            self._row += rows
+            self._room -= rows
+            self.filled[-1] = self._row
             self.rows += rows
 
     @property
