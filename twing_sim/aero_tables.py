@@ -175,8 +175,7 @@ def _accumulate(data, nodes, w, p, q, r, defl, tdiff, defl_axis, n_prop, out, rp
     sum_k w_k row_k[c] over the 16 corners, 8 channels at a time (``simd.weighted_rows8``):
     the base, rate and propeller channels once, then per control the 12 channels of its two
     bracketing deflections; the rates, throttle_diff and deflection fractions weight those
-    sums afterwards (the same multilinear value as weighting each corner, in about a fifth
-    of the operations).
+    sums afterwards, once instead of at every corner (the same multilinear value).
     """
     clamped = False
     nd = defl_axis.shape[0]
