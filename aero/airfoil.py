@@ -215,11 +215,15 @@ def section_coefficients(table: SectionTable, alpha_rad, reynolds, mach=0.0,
     i0 = np.clip(np.floor(np.nan_to_num(t)).astype(int), 0, n - 2)
     f = t - i0
     j0, j1, g = _re_weights(table.reynolds, re)
+    # flat indices of tab[j0, i0] and tab[j1, i0] (take: the same values, several times
+    # faster than the 2-D fancy index on small arrays); the weights made once
+    at0, at1 = j0 * n + i0, j1 * n + i0
+    f_, g_ = 1.0 - f, 1.0 - g
 
     def lookup(tab: np.ndarray) -> np.ndarray:
-        row0 = (1.0 - f) * tab[j0, i0] + f * tab[j0, i0 + 1]
-        row1 = (1.0 - f) * tab[j1, i0] + f * tab[j1, i0 + 1]
-        return (1.0 - g) * row0 + g * row1
+        row0 = f_ * np.take(tab, at0) + f * np.take(tab, at0 + 1)
+        row1 = f_ * np.take(tab, at1) + f * np.take(tab, at1 + 1)
+        return g_ * row0 + g * row1
 
     k = compressibility_factor(m)
     return lookup(table.cl) * k, lookup(table.cd) * k

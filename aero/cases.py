@@ -23,8 +23,10 @@ from __future__ import annotations
 
 import threading
 import time
+import weakref
 from dataclasses import dataclass, field
 
+import numba as nb
 import numpy as np
 
 from aero import propeller as P
@@ -32,7 +34,12 @@ from aero.geometry import AeroGeometry, SurfaceKind
 from aero.mesh import Grid, Mesh, SlipstreamEdge, build_mesh
 from aero.panel import MeshInfluence, PanelSystem, ring_segments, rotated_normals
 from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
-from aero.slipstream import SlipstreamModel, development_factor, slipstream_velocity
+from aero.slipstream import (
+    SlipstreamModel,
+    development_factor,
+    slipstream_frame,
+    slipstream_velocity,
+)
 from aero.vec import cross
 from aero.viscous import body_parasite_drag, viscous_correction
 
@@ -204,6 +211,8 @@ class SolveCache:
     max_bytes: int = 192 * 2**20  # ~20 medium-grid systems (beta = +-90 deg recurs 35 apart)
     max_meshes: int = 8  # ~9 MB each on the medium grid (the influence rows)
     _local: threading.local = field(default_factory=threading.local, repr=False)
+    _onsets: weakref.WeakKeyDictionary = field(default_factory=weakref.WeakKeyDictionary,
+                                               repr=False)
 
     @property
     def systems(self) -> dict:
@@ -231,6 +240,14 @@ class SolveCache:
             systems.pop(next(iter(systems)))
         return made
 
+    def onset_points(self, mesh: Mesh, build):
+        """``build()`` (``_onset_points``) for ``mesh``, kept while the mesh lives (the same
+        mesh object, whichever of its systems is solved)."""
+        hit = self._onsets.get(mesh)
+        if hit is None:
+            hit = self._onsets[mesh] = build()
+        return hit
+
     def mesh(self, key, build):
         """The (mesh, MeshInfluence) stored under ``key``, else ``build()``'s, stored."""
         meshes = self.meshes
@@ -247,6 +264,21 @@ def _mesh(geometry: AeroGeometry, grid: str, edges) -> tuple:
     """The mesh for the slipstream edges and what its panel systems share."""
     mesh = build_mesh(geometry, Grid.parse(grid), edges, reference_edges(geometry))
     return mesh, MeshInfluence(ring_segments(mesh))
+
+
+def _onset_points(geometry: AeroGeometry, mesh: Mesh, system: PanelSystem) -> tuple:
+    """What the onset of every condition on ``mesh`` shares: the control points and bound
+    midpoints (2P, 3) less the CG (the arms of the rates, (1, 2P, 3)), the indices of those
+    the slipstream reaches (on the wing and the fins) and their ``slipstream_frame`` about
+    each propeller's axis."""
+    kinds = {s.name: s.kind for s in geometry.surfaces}
+    blown = np.array([kinds.get(n) in (SurfaceKind.WING, SurfaceKind.FIN)
+                      for n in mesh.surfaces])[mesh.strip_surface[mesh.strip]]
+    pts = np.concatenate([mesh.control_point_m, system.bound_mid_m])  # (2P, 3)
+    wet = np.flatnonzero(np.tile(blown, 2))
+    frames = tuple(slipstream_frame(pts[wet][None], np.asarray(p.position_m),
+                                    np.asarray(p.axis)) for p in geometry.propellers)
+    return pts[None] - np.asarray(geometry.cg_m, dtype=float), wet, frames
 
 
 def _panel_system(geometry: AeroGeometry, grid: str, edges, free_dir,
@@ -275,12 +307,24 @@ def _normal_wash(mesh: Mesh, onset_cp: np.ndarray, deflect: np.ndarray) -> np.nd
     return out
 
 
+@nb.njit(cache=True)
+def _panel_sum_kernel(force):
+    k, p, c = force.shape
+    out = np.empty((k, c))
+    for i in range(k):
+        for j in range(c):  # each sum adds its panels in order
+            acc = force[i, 0, j] if p else 0.0
+            for q in range(1, p):
+                acc += force[i, q, j]
+            out[i, j] = acc
+    return out
+
+
 def _panel_sum(force: np.ndarray) -> np.ndarray:
     """sum_p force_kp: (K, P, 3) -> (K, 3), panel after panel as ``force.sum(1)`` adds them
-    (the same bits), as a row-by-row reduction of the (P, 3K) transpose, which numpy runs
-    several times faster than the reduction over the middle axis."""
-    k, p, c = force.shape
-    return np.ascontiguousarray(force.transpose(1, 0, 2)).reshape(p, k * c).sum(0).reshape(k, c)
+    (the same bits: the reduction over a middle axis adds the rows in order), compiled
+    (strict IEEE order, no fastmath): no (P, 3K) transposed copy."""
+    return _panel_sum_kernel(np.ascontiguousarray(force, dtype=float))
 
 
 def _moment_sum(arm: np.ndarray, force: np.ndarray) -> np.ndarray:
@@ -326,17 +370,15 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     mesh, system = cache.system(key, lambda: _panel_system(geometry, settings.grid, edges,
                                                            free_dir, cache))
     # onset at control points and bound midpoints for the 9 flow cases
-    kinds = {s.name: s.kind for s in geometry.surfaces}
-    blown = np.array([kinds.get(n) in (SurfaceKind.WING, SurfaceKind.FIN)
-                      for n in mesh.surfaces])[mesh.strip_surface[mesh.strip]]
-    pts = np.concatenate([mesh.control_point_m, system.bound_mid_m])  # (2P, 3)
-    onset = -(vel[:, None, :] + cross(rates[:, None, :], pts[None] - cg))
-    wet = np.flatnonzero(np.tile(blown, 2))  # the slipstream reaches these points only
-    for p, sl in zip(props, slips, strict=True):
-        onset[:, wet] += slipstream_velocity(  # Eq. 4, each flow case with its own profile
-            pts[wet][None], np.asarray(p.position_m), np.asarray(p.axis),
-            sl.r_prime_m[:, None, :], sl.v_ia_prime[:, None, :], sl.v_it_prime[:, None, :],
-            p.rotation.sign)
+    arms, wet, frames = cache.onset_points(mesh, lambda: _onset_points(geometry, mesh, system))
+    onset = -(vel[:, None, :] + cross(rates[:, None, :], arms))
+    if props:
+        blown = onset[:, wet]  # the slipstream reaches these points only
+        for p, sl, frame in zip(props, slips, frames, strict=True):
+            blown += slipstream_velocity(  # Eq. 4, each flow case with its own profile
+                None, None, None, sl.r_prime_m[:, None, :], sl.v_ia_prime[:, None, :],
+                sl.v_it_prime[:, None, :], p.rotation.sign, frame=frame)
+        onset[:, wet] = blown
     n_p = mesh.n_panels
     onset_cp, onset_mid = onset[:, :n_p], onset[:, n_p:]
     # control cases: fundamental onset, deflected normals

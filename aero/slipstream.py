@@ -178,6 +178,13 @@ def _axis_coordinates(points, centre, axis):
     return t, s, r_vec, np.linalg.norm(r_vec, axis=-1)
 
 
+def slipstream_frame(points, centre, axis) -> tuple:
+    """(t, s, r_vec, r, t x r_vec) of ``points`` about the thrust axis (``_axis_coordinates``
+    and the swirl direction): the flow-independent part of ``slipstream_velocity``."""
+    t, s, r_vec, r = _axis_coordinates(points, centre, axis)
+    return t, s, r_vec, r, cross(t, r_vec)
+
+
 def inside_slipstream(points, centre, axis, r_edge, downstream_only: bool = True) -> np.ndarray:
     """Mask of points inside the slipstream tube (radius ``r_edge`` about the thrust axis).
 
@@ -192,7 +199,7 @@ def inside_slipstream(points, centre, axis, r_edge, downstream_only: bool = True
 
 def slipstream_velocity(
     points, centre, axis, radius_stations_prime, v_ia_prime, v_it_prime, rotation_sign,
-    freestream=None, downstream_only: bool = True,
+    freestream=None, downstream_only: bool = True, frame=None,
 ) -> np.ndarray:  # fmt: skip
     """Flow velocity at points in the slipstream, Eq. 4, in any right-handed frame.
 
@@ -216,9 +223,13 @@ def slipstream_velocity(
             (n,) for one condition, or (B, 1, n) for points (B, P, 3).
         rotation_sign: +1 right-handed about the thrust axis, -1 left; broadcasts.
         freestream: optional (..., 3) external velocity added everywhere.
+        frame: ``slipstream_frame(points, centre, axis)`` when already made (it depends on
+            the points and the propeller only, so the flow cases and conditions on one mesh
+            share it; the same bits as without).
     Returns: (..., 3) induced velocity (plus freestream when given), m/s.
     """
-    t, s, r_vec, r = _axis_coordinates(points, centre, axis)
+    t, s, r_vec, r, swirl = (slipstream_frame(points, centre, axis) if frame is None
+                             else frame)
     rp = _f(radius_stations_prime)
     vt_st = _f(v_it_prime)
     va, vt = _interp_last(r, rp, _f(v_ia_prime), vt_st)
@@ -232,7 +243,6 @@ def slipstream_velocity(
     va = np.where(inside, va, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         w = np.where(inside & (r > 0.0), _f(rotation_sign) * vt / np.where(r > 0.0, r, 1.0), 0.0)
-    swirl = cross(t, r_vec)
     v = np.empty(np.broadcast_shapes(va.shape + (3,), swirl.shape, t.shape))
     for c in range(3):  # -v'_ia t + w (t x r), a component at a time (faster)
         np.multiply(-va, t[..., c], out=v[..., c])

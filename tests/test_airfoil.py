@@ -330,3 +330,24 @@ def test_property_finite(name, alpha, log_re, mach, cutoff):
     cl, cd = section_coefficients(load_section(name), alpha, 10.0**log_re, mach, cutoff)
     assert np.isfinite(cl) and np.isfinite(cd) and cd > 0
     assert abs(cl) < 2.0 * 2.3 and cd < 2.0 * 2.3  # |cl|, cd <= 2 times the M = 0.9 factor
+
+
+def test_section_coefficients_flat_lookup_is_the_bilinear_formula_bit_for_bit():
+    """The lookup by flat indices (``np.take``) gives the 2-D fancy-index formula's bits."""
+    from aero.airfoil import _re_weights
+
+    rng = np.random.default_rng(11)
+    for name in ("naca0012", "naca0015"):
+        t = load_section(name)
+        a = rng.uniform(-4.0, 4.0, size=(33, 78))
+        re = 10.0 ** rng.uniform(3.0, 7.5, size=(33, 78))
+        n = t.alpha_rad.size
+        s = np.mod(a + np.pi, 2.0 * np.pi) / (2.0 * np.pi / (n - 1))
+        i0 = np.clip(np.floor(s).astype(int), 0, n - 2)
+        f = s - i0
+        j0, j1, g = _re_weights(t.reynolds, re)
+        want = [(1.0 - g) * ((1.0 - f) * tab[j0, i0] + f * tab[j0, i0 + 1])
+                + g * ((1.0 - f) * tab[j1, i0] + f * tab[j1, i0 + 1]) for tab in (t.cl, t.cd)]
+        got = section_coefficients(t, a, re)
+        for w, x in zip(want, got, strict=True):
+            assert x.tobytes() == w.tobytes()

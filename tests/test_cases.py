@@ -164,10 +164,12 @@ def test_differential_throttle_derivative_at_the_throttle_limits(twing, throttle
 
 
 def test_panel_sum_adds_in_panel_order():
-    """``_panel_sum`` is ``force.sum(1)`` bit for bit (the same order of additions, faster)."""
+    """``_panel_sum`` (compiled) is ``force.sum(1)`` bit for bit (the same order of additions,
+    faster)."""
     from aero.cases import _panel_sum
 
     rng = np.random.default_rng(3)
-    for k, p in ((1, 1), (33, 618), (5, 17)):
-        x = rng.normal(size=(k, p, 3)) * np.exp(3.0 * rng.normal(size=(k, p, 3)))
-        np.testing.assert_array_equal(_panel_sum(x), x.sum(1))
+    for k, p in ((1, 1), (33, 618), (5, 17), (3, 2), (2, 0), (9, 1001)):
+        for _ in range(5):
+            x = rng.normal(size=(k, p, 3)) * np.exp(3.0 * rng.normal(size=(k, p, 3)))
+            assert _panel_sum(x).tobytes() == x.sum(1).tobytes()

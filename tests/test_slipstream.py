@@ -296,3 +296,19 @@ def test_contraction_property_finite_monotone(v_list, v_x, kd, r_hub):
     pts = np.stack([np.linspace(-0.4, 0.4, 9), np.full(9, 0.05), np.full(9, -0.2)], -1)
     vel = slipstream_velocity(pts, 0.0, [0, 0, 1], con.r_prime_m, va, vt, 1.0)
     assert np.all(np.isfinite(vel))
+
+
+def test_eq4_shared_frame_gives_the_same_bits():
+    """``slipstream_velocity(..., frame=slipstream_frame(...))`` (the frame made once per mesh,
+    ``aero.cases``) equals the call that makes it, bit for bit."""
+    from aero.slipstream import slipstream_frame
+
+    rng = np.random.default_rng(7)
+    pts = rng.normal(size=(1, 200, 3)) * 0.4
+    centre, axis = np.array([0.3, 0.25, 0.0]), np.array([1.0, 0.0, 0.05])
+    rp = np.sort(rng.uniform(0.02, 0.3, size=(9, 1, 12)), axis=-1)
+    va, vt = rng.normal(size=(9, 1, 12)), rng.normal(size=(9, 1, 12))
+    want = slipstream_velocity(pts, centre, axis, rp, va, vt, -1.0)
+    got = slipstream_velocity(None, None, None, rp, va, vt, -1.0,
+                              frame=slipstream_frame(pts, centre, axis))
+    assert got.tobytes() == want.tobytes()

@@ -110,3 +110,17 @@ def test_mesh_shared_between_wake_directions_gives_the_same_system(geometry):
         x, y = getattr(shared, f), getattr(fresh, f)
         for u, v in zip(x if f == "lu" else (x,), y if f == "lu" else (y,), strict=True):
             np.testing.assert_array_equal(u, v, err_msg=f)
+
+
+def test_onset_points_shared_by_the_systems_of_one_mesh(geometry):
+    """The onset points and slipstream frames kept per mesh (``SolveCache.onset_points``) are
+    found by a second wake direction on the same mesh, with the fresh solve's bits."""
+    conds = [FlightCondition(12.0, np.radians(20.0), np.radians(30.0), 0.6),
+             FlightCondition(12.0, np.radians(-20.0), np.radians(-30.0), 0.6)]
+    cache = SolveCache()
+    shared = [solve_condition(geometry, c, COARSE, cache=cache) for c in conds]
+    assert len(cache.meshes) == 1 and len(cache._onsets) == 1
+    for c, s in zip(conds, shared, strict=True):
+        fresh = solve_condition(geometry, c, COARSE)
+        for f in FIELDS:
+            assert getattr(s, f).tobytes() == getattr(fresh, f).tobytes(), f
