@@ -449,21 +449,46 @@ class PanelSystem:
         case (the control cases share the fundamental onset: its projections are made once;
         the same bits either way)."""
         gamma = np.atleast_2d(gamma)
-        g_up = np.where(self.upstream >= 0, gamma[:, np.maximum(self.upstream, 0)], 0.0)
-        g_bound = gamma - g_up
         n = self.v_bound_t.shape[0]
         induced = gamma @ self.v_bound_t  # (K, 2P): along u, then along w
         onset = np.asarray(onset_mid, dtype=float)
         if onset_case is None:
-            onset, rows = np.broadcast_to(onset, (gamma.shape[0], n, 3)), slice(None)
+            onset = np.broadcast_to(onset, (gamma.shape[0], n, 3))
+            rows = np.arange(gamma.shape[0])
         else:
-            rows = np.asarray(onset_case)
-        v_u = np.einsum("kpc,pc->kp", onset, self.bound_u)[rows] + induced[:, :n]
-        v_w = np.einsum("kpc,pc->kp", onset, self.bound_w)[rows] + induced[:, n:]
-        scale = density_kgpm3 * g_bound * np.linalg.norm(self.bound_vec_m, axis=1)
-        along_u, along_w = scale * v_w, -scale * v_u
-        out = np.empty(gamma.shape + (3,))
-        for c in range(3):  # (along_u u + along_w w), a component at a time (faster)
-            np.multiply(along_u, self.bound_u[:, c], out=out[..., c])
-            out[..., c] += along_w * self.bound_w[:, c]
-        return out
+            rows = np.asarray(onset_case, dtype=np.int64)
+        on_u = np.einsum("kpc,pc->kp", onset, self.bound_u)
+        on_w = np.einsum("kpc,pc->kp", onset, self.bound_w)
+        if np.ndim(density_kgpm3):  # a density per case: the numpy form
+            g_up = np.where(self.upstream >= 0, gamma[:, np.maximum(self.upstream, 0)], 0.0)
+            scale = density_kgpm3 * (gamma - g_up) * np.linalg.norm(self.bound_vec_m, axis=1)
+            along_u, along_w = scale * (on_w[rows] + induced[:, n:]), -scale * (
+                on_u[rows] + induced[:, :n])
+            return along_u[..., None] * self.bound_u + along_w[..., None] * self.bound_w
+        return _kutta_joukowski(gamma, self.upstream, induced, on_u, on_w, rows,
+                                float(density_kgpm3), np.linalg.norm(self.bound_vec_m, axis=1),
+                                self.bound_u, self.bound_w)
+
+
+@nb.njit(cache=True)
+def _kutta_joukowski(gamma, upstream, induced, on_u, on_w, rows, rho, length, bound_u, bound_w):
+    """``PanelSystem.bound_loads`` after the induced velocities, fused (no temporaries), each
+    value by the numpy form's operations in its order (strict IEEE, no contraction):
+    g_b = gamma - gamma_upstream (or - 0), s = rho g_b |l|, F = (s v_w) u + (-s v_u) w."""
+    k, n = gamma.shape
+    out = np.empty((k, n, 3))
+    for i in range(k):
+        r = rows[i]
+        for p in range(n):
+            up = upstream[p]
+            g_b = gamma[i, p] - (gamma[i, up] if up >= 0 else 0.0)
+            v_u = on_u[r, p] + induced[i, p]
+            v_w = on_w[r, p] + induced[i, n + p]
+            s = rho * g_b * length[p]
+            a_u = s * v_w
+            a_w = -s * v_u
+            for c in range(3):
+                x = a_u * bound_u[p, c]
+                y = a_w * bound_w[p, c]
+                out[i, p, c] = x + y
+    return out

@@ -134,3 +134,32 @@ def test_flow_rotation_matches_deflected_panels():
         cl_geo, _cd, _g, _s = _lift_drag(moved, alpha)
         assert (cl_flow - cl0) == pytest.approx(cl_geo - cl0, rel=0.10)
         assert np.sign(cl_flow - cl0) == np.sign(d)  # trailing edge down adds lift
+
+
+def test_kutta_joukowski_kernel_is_the_numpy_form_bit_for_bit():
+    """The compiled ``bound_loads`` tail (``_kutta_joukowski``) gives the bits of the numpy
+    operations it fuses, control cases sharing an onset row included."""
+    from aero.panel import _kutta_joukowski
+
+    rng = np.random.default_rng(5)
+    k, n, f = 33, 157, 9
+    gamma = rng.normal(size=(k, n)) * np.exp(2.0 * rng.normal(size=(k, n)))
+    gamma[:, ::13] = 0.0
+    gamma = np.asfortranarray(gamma)  # as the LU solve returns it
+    upstream = np.where(np.arange(n) % 6 == 0, -1, np.arange(n) - 1)
+    induced = rng.normal(size=(k, 2 * n))
+    on_u, on_w = rng.normal(size=(f, n)), rng.normal(size=(f, n))
+    rows = np.r_[np.arange(f), np.zeros(k - f, dtype=int)].astype(np.int64)
+    length = rng.uniform(0.01, 0.2, n)
+    bu, bw = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    rho = 1.225
+    g_up = np.where(upstream >= 0, gamma[:, np.maximum(upstream, 0)], 0.0)
+    scale = rho * (gamma - g_up) * length
+    along_u = scale * (on_w[rows] + induced[:, n:])
+    along_w = -scale * (on_u[rows] + induced[:, :n])
+    want = np.empty((k, n, 3))
+    for c in range(3):
+        np.multiply(along_u, bu[:, c], out=want[..., c])
+        want[..., c] += along_w * bw[:, c]
+    got = _kutta_joukowski(gamma, upstream, induced, on_u, on_w, rows, rho, length, bu, bw)
+    assert got.tobytes() == want.tobytes()
