@@ -50,6 +50,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 import scipy.sparse
 
@@ -145,10 +146,40 @@ def _strip_sum(mat, x: np.ndarray) -> np.ndarray:
     return np.moveaxis(out, 0, 1)
 
 
-def _on_panels(strip_values: np.ndarray, strip: np.ndarray) -> np.ndarray:
-    """(K, S, ...) strip values on each panel, (K, P, ...) (``take``: faster than
-    ``[:, strip]``, the same values)."""
-    return np.take(strip_values, strip, axis=1)
+@nb.njit(cache=True)
+def _along_strip_dirs(f_inv, e_l, e_d, strip):
+    """(F_p . e_L, F_p . e_D) (K, P) of the panel forces on their strips' directions (K, S, 3),
+    with the bits of ``np.einsum("kpc,kpc->kp", f_inv, e[:, strip])``: that adds the
+    products as 0 + ((x_0 + x_2) + x_1)."""
+    k, n = f_inv.shape[:2]
+    fl = np.empty((k, n))
+    fd = np.empty((k, n))
+    for i in range(k):
+        for p in range(n):
+            s = strip[p]
+            f0, f1, f2 = f_inv[i, p, 0], f_inv[i, p, 1], f_inv[i, p, 2]
+            fl[i, p] = 0.0 + ((f0 * e_l[i, s, 0] + f2 * e_l[i, s, 2]) + f1 * e_l[i, s, 1])
+            fd[i, p] = 0.0 + ((f0 * e_d[i, s, 0] + f2 * e_d[i, s, 2]) + f1 * e_d[i, s, 1])
+    return fl, fd
+
+
+@nb.njit(cache=True)
+def _shared_extra(f_inv, fl_p, sign_l, denom, one_less_beta, chord_share, f_strip, strip):
+    """Step 5's panel shares of the strip loads, fused: share = sign(L) F.e_L / denom +
+    (1 - beta) c_p/c, extra = share f_strip, total = f_inv + extra (K, P, 3), each value by
+    the numpy form's operations in its order (strict IEEE)."""
+    k, n = fl_p.shape
+    extra = np.empty((k, n, 3))
+    total = np.empty((k, n, 3))
+    for i in range(k):
+        for p in range(n):
+            s = strip[p]
+            share = sign_l[i, s] * fl_p[i, p] / denom[i, s] + one_less_beta[i, s] * chord_share[p]
+            for c in range(3):
+                x = share * f_strip[i, s, c]
+                extra[i, p, c] = x
+                total[i, p, c] = f_inv[i, p, c] + x
+    return extra, total
 
 
 def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_rad,
@@ -202,8 +233,8 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     qa = q * (mesh.strip_chord_m * mesh.strip_width_m)[None]
     qa_safe = np.where(moving & (qa > 0), qa, 1.0)
 
-    # 2. inviscid strip lift coefficient
-    fl_p = np.einsum("kpc,kpc->kp", f_inv, _on_panels(e_l, strip))
+    # 2. inviscid strip lift coefficient (and the panels' inviscid drag, for step 5)
+    fl_p, fd_p = _along_strip_dirs(f_inv, e_l, e_d, strip)
     l_row = _strip_sum(mat, fl_p)
     cl_i = np.where(moving, l_row / qa_safe, 0.0)
 
@@ -240,7 +271,6 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
 
     # 5. extra strip load, shared among the strip's panels; past stall the section drag
     # replaces the inviscid strip drag (the 2-D data hold the whole separated-flow drag)
-    fd_p = np.einsum("kpc,kpc->kp", f_inv, _on_panels(e_d, strip))
     cd_i = np.where(moving, _strip_sum(mat, fd_p) / qa_safe, 0.0)
     cd_extra = cd_v - separated * cd_i
     f_strip = ((cl_v - cl_i) * qa)[..., None] * e_l + (cd_extra * qa)[..., None] * e_d
@@ -250,12 +280,9 @@ def viscous_correction(mesh: Mesh, inviscid_force_N, onset_mid_mps, deflection_r
     denom = np.maximum(_strip_sum(mat, np.abs(fl_p)), LIFT_FLOOR * qa)
     denom_safe = np.where(denom > 0, denom, 1.0)
     beta = np.where(denom > 0, np.abs(l_row) / denom_safe, 0.0)
-    share = (_on_panels(np.sign(l_row), strip) * fl_p / _on_panels(denom_safe, strip)
-             + _on_panels(1.0 - beta, strip) * chord_share[None])
-    extra = np.empty(f_inv.shape)
-    for c in range(3):  # share[..., None] * f_strip[:, strip], a component at a time (faster)
-        np.multiply(share, _on_panels(f_strip[..., c], strip), out=extra[..., c])
-    return ViscousResult(panel_force_N=f_inv + extra, extra_force_N=extra, cl_inviscid=cl_i,
+    extra, total = _shared_extra(f_inv, fl_p, np.sign(l_row), denom_safe, 1.0 - beta,
+                                 chord_share, f_strip, strip)
+    return ViscousResult(panel_force_N=total, extra_force_N=extra, cl_inviscid=cl_i,
                          cl_viscous=cl_v, cd_viscous=cd_v, alpha_eff_rad=alpha, q_local_Pa=q,
                          lift_dir=e_l, drag_dir=e_d)
 

@@ -270,3 +270,29 @@ def test_memoised_flap_increments_equal_fresh_ones():
         got, fresh = _flap_increments(cf, d), flap_increments(cf, d)
         for name in ("dcl0", "dclmax", "dcd0"):
             np.testing.assert_array_equal(getattr(got, name), getattr(fresh, name))
+
+
+def test_compiled_strip_steps_are_the_numpy_forms_bit_for_bit():
+    """``_along_strip_dirs`` and ``_shared_extra`` (compiled) give the bits of the numpy
+    operations they replace (einsum over gathered strip directions; the share formula)."""
+    from aero.viscous import _along_strip_dirs, _shared_extra
+
+    rng = np.random.default_rng(9)
+    k, n, s = 33, 200, 41
+    strip = np.sort(rng.integers(0, s, n))
+    f_inv = rng.normal(size=(k, n, 3)) * np.exp(2.0 * rng.normal(size=(k, n, 3)))
+    f_inv[:, ::9] = 0.0
+    f_inv[:, ::7, 1] = -0.0
+    e_l, e_d = rng.normal(size=(k, s, 3)), rng.normal(size=(k, s, 3))
+    e_l[:, ::5] = 0.0
+    fl, fd = _along_strip_dirs(f_inv, e_l, e_d, strip)
+    assert fl.tobytes() == np.einsum("kpc,kpc->kp", f_inv, e_l[:, strip]).tobytes()
+    assert fd.tobytes() == np.einsum("kpc,kpc->kp", f_inv, e_d[:, strip]).tobytes()
+    sign_l = np.sign(rng.normal(size=(k, s)))
+    denom, omb = rng.uniform(0.1, 3.0, (k, s)), rng.uniform(0.0, 1.0, (k, s))
+    chord_share, f_strip = rng.uniform(0.0, 1.0, n), rng.normal(size=(k, s, 3))
+    extra, total = _shared_extra(f_inv, fl, sign_l, denom, omb, chord_share, f_strip, strip)
+    share = sign_l[:, strip] * fl / denom[:, strip] + omb[:, strip] * chord_share[None]
+    want = share[..., None] * f_strip[:, strip]
+    assert extra.tobytes() == want.tobytes()
+    assert total.tobytes() == (f_inv + want).tobytes()
