@@ -79,7 +79,11 @@ _FIELDS = {
     "prop_rpm": (("propeller",), "rev/min"), "prop_power": (("propeller",), "W"),
 }
 _WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
-               "MKL_NUM_THREADS": "1"}
+               "MKL_NUM_THREADS": "1",
+               # glibc malloc: the per-condition arrays (0.1-6 MB) come from the heap, which
+               # is kept, instead of fresh mmap pages that fault in at every condition
+               "MALLOC_MMAP_THRESHOLD_": str(32 * 2**20), "MALLOC_TRIM_THRESHOLD_": str(2**30),
+               "MALLOC_TOP_PAD_": str(64 * 2**20)}
 
 
 class DatabaseError(ValueError):
