@@ -202,7 +202,9 @@ class SolveCache:
     ``systems``: meshes with their factorised panel systems by their exact inputs (grid,
     slipstream edges, wake direction), the most recent ones up to ``max_bytes`` of
     matrices: conditions with the same slipstream edges and freestream direction share one
-    (every alpha and beta at V = 0). Meshes and systems are kept per thread: a
+    (every alpha and beta at V = 0). ``onset_points``: per mesh object, while it lives, the
+    onset's shared points and slipstream frames (``_onset_points``). Meshes and systems are
+    kept per thread: a
     multi-threaded OpenBLAS called from two threads on the same factors gave wrong solves in
     testing. One cache per geometry and settings.
     """
