@@ -232,15 +232,9 @@ class SolveCache:
 
     def system(self, key, build):
         """The (mesh, PanelSystem) stored under ``key``, else ``build()``'s, stored."""
-        systems = self.systems
-        hit = systems.get(key)
-        if hit is not None:
-            return hit
-        made = systems[key] = build()
         size = lambda entry: entry[1].v_bound_t.nbytes + entry[1].lu[0].nbytes  # noqa: E731
-        while sum(size(e) for e in systems.values()) > self.max_bytes:
-            systems.pop(next(iter(systems)))
-        return made
+        return _stored(self.systems, key, build,
+                       lambda d: sum(size(e) for e in d.values()) > self.max_bytes)
 
     def onset_points(self, mesh: Mesh, build):
         """``build()`` (``_onset_points``) for ``mesh``, kept while the mesh lives (the same
@@ -252,14 +246,19 @@ class SolveCache:
 
     def mesh(self, key, build):
         """The (mesh, MeshInfluence) stored under ``key``, else ``build()``'s, stored."""
-        meshes = self.meshes
-        hit = meshes.get(key)
-        if hit is not None:
-            return hit
-        made = meshes[key] = build()
-        while len(meshes) > self.max_meshes:
-            meshes.pop(next(iter(meshes)))
-        return made
+        return _stored(self.meshes, key, build, lambda d: len(d) > self.max_meshes)
+
+
+def _stored(entries: dict, key, build, too_much):
+    """``entries[key]``, else ``build()``'s, stored; then the oldest entries dropped while
+    ``too_much(entries)`` (the new one too, if it alone is too much: it is still returned)."""
+    hit = entries.get(key)
+    if hit is not None:
+        return hit
+    made = entries[key] = build()
+    while entries and too_much(entries):
+        entries.pop(next(iter(entries)))
+    return made
 
 
 def _mesh(geometry: AeroGeometry, grid: str, edges) -> tuple:
