@@ -9,7 +9,7 @@ controls and propellers swap.
 :func:`plan` turns an envelope into the list of distinct flight conditions to solve (a
 condition that lies in both regimes, e.g. on the shared V = 70 ft/s plane, is solved once)
 and, per regime, the index of every grid node into that list. Reading envelope TOML files
-(with errors naming file, key and value) is the plant's job (``twing_sim.aero_cache``); this
+(with errors naming file, key and value) is the plant's job (``twing_sim.database.cache``); this
 module only checks an envelope's consistency, so ``aero`` stays a library of its own.
 """
 

@@ -17,7 +17,7 @@ disc velocities) are invariant.
 
 Against a solution in the body-fixed azimuth frame (``aero.propeller.solve``) the shared one
 differs by the azimuthal quadrature error of turning the inflow by a fraction of the element
-spacing (36 stations: relative differences ~1e-9-1e-6 in the loads; ``tests/test_propeller.py``
+spacing (36 stations: relative differences ~1e-9-1e-6 in the loads; ``tests/aero/test_propeller.py``
 checks the bound) and by the key rounding (1e-9 m/s, 1e-9 rad/s).
 """
 

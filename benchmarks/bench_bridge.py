@@ -67,10 +67,10 @@ def main() -> int:
     args = ap.parse_args()
     import numba
 
-    from twing_sim import aero_cache
     from twing_sim.bridge.lockstep import Lockstep
     from twing_sim.bridge.px4 import Px4Bridge
-    from twing_sim.simulator import Commands, Simulator
+    from twing_sim.database import cache as aero_cache
+    from twing_sim.sim.simulator import Commands, Simulator
 
     db = aero_cache.test_database()
 

@@ -45,8 +45,8 @@ from aero.database import (  # noqa: E402
     write_dataset,
 )
 from aero.envelope import Envelope, Regime, mirror_map, plan  # noqa: E402
-from twing_sim import aero_cache  # noqa: E402
-from twing_sim.vehicle import load_vehicle  # noqa: E402
+from twing_sim.database import cache as aero_cache  # noqa: E402
+from twing_sim.vehicle.model import load_vehicle  # noqa: E402
 
 
 def default_file_bytes(geometry, envelope, grid: str, folder: Path) -> int:

@@ -22,7 +22,7 @@ import numpy as np
 from _timing import seconds_per_call
 
 import twing_sim  # noqa: F401  (registers the ids)
-from twing_sim import aero_cache
+from twing_sim.database import cache as aero_cache
 
 
 def _database(path: Path | None) -> tuple[Path, str]:

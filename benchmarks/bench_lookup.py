@@ -1,4 +1,4 @@
-"""Aero database lookup cost (twing_sim.aero_tables), float64, every control effect included.
+"""Aero database lookup cost (twing_sim.database.lookup), float64, every control effect included.
 
 One vehicle through the Python API (``AeroTables.forces``) and through the compiled kernel
 (from Python, with numba's dispatch; from compiled code, what the simulator's compiled step
@@ -6,7 +6,7 @@ pays), and a batch of 10,000 vehicles (the API and ``lookup_kernel_parallel_into
 threads, ``lookup_kernel_into`` on one). Random conditions over both regimes, all rates,
 throttle_diff and every control surface deflected. The database is ``--db FILE`` or a
 synthetic one of Table 4's ranges written in the file schema by the tests' generator
-(tests/test_aero_tables.py). Prints a table, then one JSON line.
+(tests/twing_sim/database/test_lookup.py). Prints a table, then one JSON line.
 
     python benchmarks/bench_lookup.py [--db FILE] [--seconds S]
 """
@@ -23,7 +23,7 @@ import numba as nb
 import numpy as np
 from _timing import seconds_per_call
 
-from twing_sim.aero_tables import (
+from twing_sim.database.lookup import (
     PARALLEL_MIN_BATCH,
     AeroTables,
     flight_condition,
@@ -42,8 +42,8 @@ def _compiled_loop(tables, V, a, b, t, p, q, r, defl, td, ratio, counter, f, m, 
 
 
 def _synthetic(folder: Path) -> Path:
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-    import test_aero_tables as gen  # the schema's synthetic generator
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests.twing_sim.database import test_lookup as gen  # the schema's synthetic generator
 
     grids = {  # Table 4's ranges, 15 deg (low) and 5 deg (high) steps: 7,605 + 4,095 nodes
         "low": (np.arange(-10.0, 71.0, 10.0) * FT, np.arange(-90.0, 91.0, 15.0) * D,

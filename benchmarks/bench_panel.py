@@ -37,7 +37,7 @@ from aero.cases import (  # noqa: E402
     solve_condition,
 )
 from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared  # noqa: E402
-from twing_sim.vehicle import load_vehicle  # noqa: E402
+from twing_sim.vehicle.model import load_vehicle  # noqa: E402
 
 CONDITIONS = {"hover_crosswind": FlightCondition(6.096, np.radians(90.0), 0.0, 0.57),
               "cruise": FlightCondition(30.0, np.radians(3.0), np.radians(2.0), 0.5)}

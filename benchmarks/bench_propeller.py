@@ -28,7 +28,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from aero import propeller as P  # noqa: E402
-from twing_sim.vehicle import load_vehicle  # noqa: E402
+from twing_sim.vehicle.model import load_vehicle  # noqa: E402
 
 
 def conditions(n: int, rng: np.random.Generator):

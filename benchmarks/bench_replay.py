@@ -35,9 +35,9 @@ from pathlib import Path
 import numpy as np
 
 from scenarios.runner import run_scenario
-from twing_sim import aero_cache
-from twing_sim.replay import LiveRecorder, log_to_rrd
-from twing_sim.simulator import Commands, Simulator
+from twing_sim.database import cache as aero_cache
+from twing_sim.replay.recording import LiveRecorder, log_to_rrd
+from twing_sim.sim.simulator import Commands, Simulator
 
 DT = 0.004
 RUN_S = 30.0

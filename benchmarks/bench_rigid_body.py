@@ -1,4 +1,4 @@
-"""Rigid-body RK4 kernel throughput (twing_sim.rigid_body.rk4_step_into), demonstrator mass
+"""Rigid-body RK4 kernel throughput (twing_sim.plant.rigid_body.rk4_step_into), demonstrator mass
 properties, random states and constant loads.
 
 Two ways of stepping: from Python (one compiled call per step: includes numba's dispatch,
@@ -17,9 +17,9 @@ import numba as nb
 import numpy as np
 from _timing import seconds_per_call
 
-from twing_sim import quaternion as Q
-from twing_sim import rigid_body as rb
-from twing_sim.vehicle import load_vehicle
+from twing_sim.plant import quaternion as Q
+from twing_sim.plant import rigid_body as rb
+from twing_sim.vehicle.model import load_vehicle
 
 
 @nb.njit  # not cached: a disk cache would not see edits of rigid_body's kernels

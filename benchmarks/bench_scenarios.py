@@ -17,7 +17,7 @@ import statistics
 
 from scenarios.runner import run_scenario
 from scenarios.spec import list_scenarios
-from twing_sim import aero_cache
+from twing_sim.database import cache as aero_cache
 
 TARGET_REALTIME_FACTOR = 50.0  # issue: every scenario >= 50x real time on this machine
 

@@ -32,9 +32,9 @@ import numba as nb
 import numpy as np
 from _timing import seconds_per_call
 
-from twing_sim import aero_cache
-from twing_sim.simulator import Commands, Simulator
-from twing_sim.wind import WindParams
+from twing_sim.database import cache as aero_cache
+from twing_sim.plant.wind import WindParams
+from twing_sim.sim.simulator import Commands, Simulator
 
 DT = 0.004
 BATCH = 1024

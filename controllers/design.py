@@ -1,6 +1,6 @@
 """Gain design from the plant's trim + linearisation (python-control LQR), scheduled.
 
-Design model at one trim point (``twing_sim.trim``): the 12-state error dynamics
+Design model at one trim point (``twing_sim.sim.trim``): the 12-state error dynamics
 (x_e = [n, e, d, vn, ve, vd, phi(3), p, q, r], NED errors in the *path frame*, i.e. rotated by
 the reference heading, so one design serves every heading), written in the mixer's six
 virtual inputs v = [throttle_mean, throttle_diff, elevon_sym, elevon_diff, rudder_sym,
@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controllers.mixer import VIRTUAL_INPUTS, Mixer
-from twing_sim.trim import PlantModel, TrimPoint, linearize, trim_hover, trim_level
+from twing_sim.sim.trim import PlantModel, TrimPoint, linearize, trim_hover, trim_level
 
 __all__ = ["FlightWeights", "GainPoint", "HoverWeights", "Schedule", "design_flight_schedule",
            "design_hover_schedule", "design_point", "loop_margins"]

@@ -22,8 +22,8 @@ from controllers.design import Schedule, design_flight_schedule, design_hover_sc
 from controllers.hover import HoverController, HoverReference, state_vector
 from controllers.lqr import ScheduledLqr
 from controllers.mixer import Mixer
-from twing_sim.simulator import Commands, State
-from twing_sim.trim import PlantModel
+from twing_sim.sim.simulator import Commands, State
+from twing_sim.sim.trim import PlantModel
 
 __all__ = ["CruiseController", "FlightReference", "TransitionController"]
 

@@ -24,8 +24,8 @@ import numpy as np
 from controllers.design import Schedule, design_hover_schedule
 from controllers.lqr import ScheduledLqr
 from controllers.mixer import Mixer
-from twing_sim.simulator import Commands, State
-from twing_sim.trim import PlantModel, hover_reference_quat
+from twing_sim.sim.simulator import Commands, State
+from twing_sim.sim.trim import PlantModel, hover_reference_quat
 
 __all__ = ["HoverController", "HoverReference"]
 

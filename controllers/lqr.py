@@ -3,7 +3,7 @@
 Per update (rate 1 / dt_s) from the state estimate x and a reference state x_ref:
 
 1. z = [ T(psi) (x (-) x_ref) kept states, integrals, a - v_trim ], with (-) the 12-state error of
-   ``twing_sim.trim.error_state`` (quaternion error as a body rotation vector: no Euler
+   ``twing_sim.sim.trim.error_state`` (quaternion error as a body rotation vector: no Euler
    angles), T the path-frame rotation of the reference heading psi, ``a`` the controller's
    internal model of the actuator lags driven by what the mixer really applied;
 2. v = v_trim(s) - K(s) z, K and v_trim interpolated along the schedule variable s;
@@ -20,7 +20,7 @@ import numpy as np
 
 from controllers.design import Schedule
 from controllers.mixer import Mixer, mix_kernel
-from twing_sim.simulator import compiled_entry
+from twing_sim.sim.simulator import compiled_entry
 
 __all__ = ["ScheduledLqr"]
 
@@ -33,7 +33,7 @@ def _quat_mul(a0, a1, a2, a3, b0, b1, b2, b3):
 
 @nb.njit(cache=True)
 def path_error(x, x_ref, psi, out):
-    """``T(psi) error_state(x, x_ref)`` (``twing_sim.trim.error_state``) into out (12,)."""
+    """``T(psi) error_state(x, x_ref)`` (``twing_sim.sim.trim.error_state``) into out (12,)."""
     c, s = math.cos(psi), math.sin(psi)
     for base in (0, 3):
         dn, de = x[base] - x_ref[base], x[base + 1] - x_ref[base + 1]

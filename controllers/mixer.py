@@ -59,8 +59,8 @@ class Mixer:
 
     @classmethod
     def from_model(cls, model) -> Mixer:
-        """From a ``twing_sim.trim.PlantModel`` (a twin with two elevons and two rudders)."""
-        from twing_sim.trim import inputs_from_combinations
+        """From a ``twing_sim.sim.trim.PlantModel`` (a twin with two elevons and two rudders)."""
+        from twing_sim.sim.trim import inputs_from_combinations
 
         port = [i for i, p in enumerate(model.propeller_names) if "port" in p]
         stbd = [i for i, p in enumerate(model.propeller_names) if "port" not in p]

@@ -27,11 +27,11 @@ from controllers.hover import HoverController, HoverReference
 from controllers.mixer import actuator_limits
 from scenarios.metrics import MetricResult, RunRecord, evaluate
 from scenarios.spec import Scenario, load_scenario
-from twing_sim.actuators import FAULT_FLOATING, FAULT_STUCK
-from twing_sim.quaternion import quat_to_matrix
-from twing_sim.simulator import Commands, SimulationDiverged, Simulator, State
-from twing_sim.trim import PlantModel, trim_hover, trim_level
-from twing_sim.wind import Gust, WindParams
+from twing_sim.plant.actuators import FAULT_FLOATING, FAULT_STUCK
+from twing_sim.plant.quaternion import quat_to_matrix
+from twing_sim.plant.wind import Gust, WindParams
+from twing_sim.sim.simulator import Commands, SimulationDiverged, Simulator, State
+from twing_sim.sim.trim import PlantModel, trim_hover, trim_level
 
 __all__ = ["ScenarioResult", "run_scenario"]
 
@@ -137,7 +137,7 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     t_start = time.perf_counter()
     if database is None:
-        from twing_sim import aero_cache
+        from twing_sim.database import cache as aero_cache
 
         database = aero_cache.load_or_build(sc.vehicle, grid=sc.database_grid)
     sim = Simulator.from_vehicle(sc.vehicle, dt=sc.dt_s, seed=sc.seed if seed is None else seed,

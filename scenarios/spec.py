@@ -17,7 +17,7 @@ Layout (every key validated; errors name the file, key, value and the allowed ra
     airspeed_mps = 0                   # level-trim only
     trim_in_wind = true                # false: start from the still-air trim, the wind on
 
-    [wind]                             # steady + turbulence + 1-cos gusts (twing_sim.wind)
+    [wind]                             # steady + turbulence + 1-cos gusts (twing_sim.plant.wind)
     speed_mps = 6.096
     direction_from_deg = 0             # where the wind comes from (0: north)
     turbulence = "none"                # none | light | moderate | severe
@@ -59,7 +59,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from twing_sim.config import ConfigError, Table, load_toml
+from twing_sim.vehicle.validation import ConfigError, Table, load_toml
 
 __all__ = ["FaultSpec", "GustSpec", "InitialSpec", "MetricSpec", "ReferencePoint", "Scenario",
            "WindSpec", "list_scenarios", "load_scenario", "scenario_path"]
@@ -260,7 +260,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     root.allow(("duration_s", "initial", "controller", "metric"),
                ("name", "description", "vehicle", "dt_s", "control_rate_hz", "seed",
                 "database_grid", "wind", "reference", "landing", "fault"))
-    from twing_sim.vehicle import load_vehicle
+    from twing_sim.vehicle.model import load_vehicle
 
     vehicle = root.string("vehicle", "twing")
     v = load_vehicle(vehicle)

@@ -18,10 +18,10 @@ import numpy as np
 
 from controllers.design import design_flight_schedule, design_hover_schedule
 from controllers.mixer import VIRTUAL_INPUTS
-from twing_sim import aero_cache
-from twing_sim.aero_tables import AeroTables
-from twing_sim.trim import PlantModel, linearize
-from twing_sim.vehicle import load_vehicle
+from twing_sim.database import cache as aero_cache
+from twing_sim.database.lookup import AeroTables
+from twing_sim.sim.trim import PlantModel, linearize
+from twing_sim.vehicle.model import load_vehicle
 
 
 def _fmt(v, spec=".1f"):
@@ -63,7 +63,7 @@ def main() -> int:
         "",
         "Made by `python tools/design_controllers.py` from the cached medium-grid database",
         f"(`{Path(db).name}`). The gains are designed, not tuned by hand: each design point",
-        "is a trim of the plant (`twing_sim.trim`), its numerical linearisation (12-state error",
+        "is a trim of the plant (`sim.trim`), its numerical linearisation (12-state error",
         "dynamics in the path frame) written in the mixer's six virtual inputs and augmented",
         "with the actuator lags (engine 0.15 s, servos 8 Hz) and the position integrators, and",
         "an LQR (`control.lqr`) with Bryson weights (`controllers/design.py`: `HoverWeights`,",

@@ -12,7 +12,7 @@ engine curve, so this script designs a blade that meets that point with the ship
 * c_root and d are solved (scipy.optimize.fsolve) for T = 144.6 N and P = 2620 W at 5325
   rpm, V = 6.096 m/s in the disc plane (alpha = 90 deg), sea-level density.
 
-Run:  python tools/design_twing_blade.py          (writes twing_sim/data/vehicles/twing_blade.csv)
+Run:  python tools/design_twing_blade.py          (writes twing_sim/vehicle/data/twing_blade.csv)
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 
 from aero import propeller as P  # noqa: E402
 from aero.geometry import BladeTable  # noqa: E402
-from twing_sim.vehicle import load_vehicle  # noqa: E402
+from twing_sim.vehicle.model import load_vehicle  # noqa: E402
 
 TARGET_THRUST_N = 29.48 * 9.80665 / 2.0  # half the weight (Table 2)
 TARGET_POWER_W = 1935.0 * 1.3558179483  # 1935 ft lbf/s (paper Sec. II) in W
@@ -78,7 +78,7 @@ def main() -> None:
     ]
     lines += [f"{r:.4f},{c:.4f},{np.degrees(bt):.3f}" for r, c, bt in
               zip(b.r_R, b.c_R, b.beta_rad, strict=True)]
-    out = ROOT / "twing_sim/data/vehicles/twing_blade.csv"
+    out = ROOT / "twing_sim/vehicle/data/twing_blade.csv"
     out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"c_root/R = {c_root:.4f}, offset = {offset_deg:.3f} deg: T = {t:.2f} N, P = {p:.1f} W")
     print(f"wrote {out}")

@@ -51,7 +51,7 @@ NF_ALPHA_DEG = np.arange(-20.0, 20.0 + 0.25, 0.5)
 MODEL_SIZE = "large"
 # e^n transition amplification: 10 = a quiet wind tunnel (Drela & Giles; XFOIL guide: 9 is the
 # "average" tunnel, 10-12 low-turbulence ones), matching the UIUC low-turbulence propeller tests
-# that validate the blade model (tests/test_propeller.py).
+# that validate the blade model (tests/aero/test_propeller.py).
 N_CRIT = 10.0
 MIN_CONFIDENCE = 0.5
 BLEND_DEG = 10.0

@@ -28,7 +28,8 @@ sys.path.insert(0, str(ROOT))
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from scenarios.runner import run_scenario  # noqa: E402
-from twing_sim import aero_cache, replay  # noqa: E402
+from twing_sim.database import cache as aero_cache  # noqa: E402
+from twing_sim.replay import recording as replay  # noqa: E402
 
 
 def _mesh(rrd: dict, entity: str) -> np.ndarray:

@@ -56,7 +56,7 @@ from aero.mesh import build_mesh
 from aero.panel import PanelSystem
 from aero.slipstream import SlipstreamModel, development_factor
 from aero.viscous import viscous_correction
-from twing_sim.vehicle import load_propeller, load_vehicle
+from twing_sim.vehicle.model import load_propeller, load_vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "docs" / "validation"
@@ -97,7 +97,7 @@ PAPER_TABLE3 = {
 # Fig. 19 marks (Sec. V): generic T-wing, no fins, no power
 PAPER_FIG19 = {"CL90_uncorrected": 7.4, "CL90_corrected": 0.55, "CD90": 2.2, "stall_deg": 10.0}
 
-# Lift-curve slope references (tests/test_panel.py): Jones' edge-corrected lifting-surface
+# Lift-curve slope references (tests/aero/test_panel.py): Jones' edge-corrected lifting-surface
 # theory for the demonstrator's rectangular planform (AR 6.48) and for AR 20.
 CHORD_M = 0.336
 AR_DEMO = 2.177 / CHORD_M

@@ -1,7 +1,7 @@
 """twing-sim: plant model of a twin-engine tail-sitter UAV.
 
 Kept light: importing ``twing_sim`` loads nothing heavy; ``twing_sim.vehicle`` reads vehicle files.
-``Simulator``, ``Commands`` and ``State`` (:mod:`twing_sim.simulator`) load on first access.
+``Simulator``, ``Commands`` and ``State`` (:mod:`twing_sim.sim.simulator`) load on first access.
 With gymnasium installed, importing ``twing_sim`` registers the envs' ids (``twing_sim.envs``:
 string entry points; only gymnasium itself is imported).
 """
@@ -10,8 +10,8 @@ from typing import Any
 
 __version__ = "0.1.0"
 
-_LAZY = {"Simulator": "twing_sim.simulator", "Commands": "twing_sim.simulator",
-         "State": "twing_sim.simulator"}
+_LAZY = {"Simulator": "twing_sim.sim.simulator", "Commands": "twing_sim.sim.simulator",
+         "State": "twing_sim.sim.simulator"}
 
 
 def __getattr__(name: str) -> Any:  # PEP 562 lazy exports

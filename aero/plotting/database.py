@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aero.plotting import _figure, _save_png
+from aero.plotting.propeller import _figure, _save_png
 
 THROTTLES = (0.4, 0.6, 0.8, 1.0)
 _FT = 0.3048

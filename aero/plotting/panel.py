@@ -1,6 +1,6 @@
 """Figures of the panel method (the paper's Figs. 11, 12, 14, 19-22), written as PNG files.
 
-Same rules as :mod:`aero.plotting` (its pyplot-free figures and atomic writes are reused):
+Same rules as :mod:`aero.plotting.propeller` (its pyplot-free figures and atomic writes are reused):
 matplotlib is imported inside the functions, SI units in every label. Body FRD coordinates
 (x forward, y starboard, z down); top views put starboard to the right and the nose up the
 page, front views are seen from behind (starboard right, up = -z at the top).
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from aero.mesh import Mesh, SlipstreamEdge
-from aero.plotting import _figure, _save_png
+from aero.plotting.propeller import _figure, _save_png
 
 __all__ = ["draw_lift", "panel_corners", "plot_condition", "plot_input_alpha",
            "plot_input_velocity", "plot_lift_distribution", "plot_mesh_3d", "plot_mesh_figures",

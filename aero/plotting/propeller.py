@@ -1,6 +1,6 @@
 """Figures of the propeller solution (the paper's Figs. 5, 6, 8 and 9), written as PNG files.
 
-matplotlib is imported inside the functions (``import aero.plotting`` stays cheap) and the
+matplotlib is imported inside the functions (``import aero.plotting.propeller`` stays cheap) and the
 figures are built on :class:`matplotlib.figure.Figure` objects, never on pyplot's global
 state; if no backend was chosen, the non-interactive Agg backend is selected. Every file is
 written to a temporary name in its folder and renamed when complete, so a figure is never
@@ -39,7 +39,7 @@ _DPI = 120
 # --------------------------------------------------------------------------- helpers
 def _figure(width_in: float, height_in: float):
     """A pyplot-free Figure (Agg canvas); selects Agg only if no backend has been chosen."""
-    import matplotlib  # noqa: PLC0415 (lazy: keep ``import aero.plotting`` cheap)
+    import matplotlib  # noqa: PLC0415 (lazy: keep ``import aero.plotting.propeller`` cheap)
 
     get = getattr(matplotlib.rcParams, "_get_backend_or_none", None)
     if get is not None and get() is None and "matplotlib.pyplot" not in sys.modules:

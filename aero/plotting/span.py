@@ -4,7 +4,7 @@ Section lift per unit span c_l q c (N/m), inviscid and with the viscous correcti
 of the lifting surfaces of an :class:`aero.cases.ConditionResult` (its fundamental case by
 default): horizontal surfaces (wing, canard) against y (starboard), vertical ones (fins)
 against -z (up), one line per side where a surface is mirrored. Drawn with Fig. 22's
-``plotting_panel.draw_lift``; same rules as :mod:`aero.plotting` (matplotlib only when
+``plotting_panel.draw_lift``; same rules as :mod:`aero.plotting.propeller` (matplotlib only when
 drawing, atomic writes).
 
 Integrated over the strip widths, a line's lift is the sum of its strips' panel forces along
@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from aero.mesh import Mesh
-from aero.plotting import _figure, _save_png
-from aero.plotting_panel import _strip_centres, draw_lift, section_lift
+from aero.plotting.panel import _strip_centres, draw_lift, section_lift
+from aero.plotting.propeller import _figure, _save_png
 
 __all__ = ["SpanwiseLoad", "plot_spanwise_sheet", "spanwise_loads"]
 

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from aero.cases import FLOW_CASES, CaseSettings, FlightCondition, solve_condition
-from twing_sim.vehicle import load_vehicle
+from twing_sim.vehicle.model import load_vehicle
 
 LBF = 4.4482216
 FT = 0.3048

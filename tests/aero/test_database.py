@@ -1,4 +1,4 @@
-"""The aero database (aero/database.py, aero/envelope.py), its cache (twing_sim/aero_cache.py)
+"""The aero database (aero/database.py, aero/envelope.py), its cache (twing_sim/database/cache.py)
 and ``twing-sim aero build`` / ``aero info``: the schema of docs/database_schema.md, stored
 values against fresh solutions, the beta mirror, determinism, kill-and-resume, refusing bad
 files, envelope validation.
@@ -35,10 +35,10 @@ from aero.database import (
     required_variables,
 )
 from aero.envelope import mirror_map, plan
-from twing_sim import aero_cache
 from twing_sim.cli import main
-from twing_sim.config import ConfigError
-from twing_sim.vehicle import load_vehicle
+from twing_sim.database import cache as aero_cache
+from twing_sim.vehicle.model import load_vehicle
+from twing_sim.vehicle.validation import ConfigError
 
 FT = 0.3048
 TINY = """\

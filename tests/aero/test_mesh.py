@@ -7,7 +7,7 @@ import pytest
 
 from aero.geometry import SurfaceKind
 from aero.mesh import NAMED_GRIDS, Grid, SlipstreamEdge, build_mesh
-from twing_sim.vehicle import load_vehicle
+from twing_sim.vehicle.model import load_vehicle
 
 
 @pytest.fixture(scope="module")

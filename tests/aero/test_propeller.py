@@ -24,7 +24,7 @@ from scipy.optimize import brentq
 from aero import propeller as P
 from aero import vortex_ring
 from aero.geometry import Rotation
-from twing_sim.vehicle import load_propeller, load_vehicle
+from twing_sim.vehicle.model import load_propeller, load_vehicle
 
 DATA = Path(__file__).parent / "data"
 G0 = 9.80665

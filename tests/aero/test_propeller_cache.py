@@ -15,7 +15,7 @@ import pytest
 
 from aero import propeller as P
 from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
-from twing_sim.vehicle import load_vehicle
+from twing_sim.vehicle.model import load_vehicle
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from aero.cases import CaseSettings, FlightCondition, SolveCache, solve_condition
-from twing_sim.vehicle import load_vehicle
+from twing_sim.vehicle.model import load_vehicle
 
 FIELDS = ("inviscid_force_N", "inviscid_moment_Nm", "viscous_force_N", "viscous_moment_Nm",
           "propeller_force_N", "propeller_moment_Nm", "propeller_rpm", "propeller_power_W")

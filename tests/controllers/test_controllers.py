@@ -1,5 +1,5 @@
 """Controllers: mixer algebra and saturation, the compiled law against the numpy reference
-(``twing_sim.trim.error_state``), and the LQR designs' closed loops and margins.
+(``twing_sim.sim.trim.error_state``), and the LQR designs' closed loops and margins.
 
 References: an LQR state feedback has, at each input loop of the plant it was designed for,
 a phase margin of at least 60 deg and an infinite upward gain margin (Safonov & Athans 1977,
@@ -23,11 +23,11 @@ from controllers.design import (
 from controllers.hover import HoverController, HoverReference
 from controllers.lqr import path_error
 from controllers.mixer import VIRTUAL_INPUTS, Mixer
-from twing_sim import aero_cache
-from twing_sim.aero_tables import AeroTables
-from twing_sim.simulator import Simulator, State
-from twing_sim.trim import PlantModel, error_state, trim_hover
-from twing_sim.vehicle import load_vehicle
+from twing_sim.database import cache as aero_cache
+from twing_sim.database.lookup import AeroTables
+from twing_sim.sim.simulator import Simulator, State
+from twing_sim.sim.trim import PlantModel, error_state, trim_hover
+from twing_sim.vehicle.model import load_vehicle
 
 
 @pytest.fixture(scope="module")
@@ -119,10 +119,10 @@ def test_hover_controller_holds_the_trim_and_rejects_an_offset(model, hover_sche
 
 
 def test_compiled_flight_reference_matches_the_quaternion_algebra():
-    """``_reference_kernel`` against twing_sim.quaternion: nlerp of the trims, then yaw(psi)
+    """``_reference_kernel`` against twing_sim.plant.quaternion: nlerp of the trims, then yaw(psi)
     (x) q; the track point slides along the heading to the vehicle's along-track position."""
     from controllers.flight import _reference_kernel
-    from twing_sim.quaternion import quat_from_axis_angle, quat_multiply
+    from twing_sim.plant.quaternion import quat_from_axis_angle, quat_multiply
 
     rng = np.random.default_rng(0)
     quats = rng.normal(size=(3, 4))

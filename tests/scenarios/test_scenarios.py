@@ -15,9 +15,9 @@ import pytest
 
 from scenarios.runner import run_scenario
 from scenarios.spec import list_scenarios, load_scenario
-from twing_sim import aero_cache
 from twing_sim.cli import main
-from twing_sim.config import ConfigError
+from twing_sim.database import cache as aero_cache
+from twing_sim.vehicle.validation import ConfigError
 
 SHIPPED = ["cruise-turn", "hover-crosswind", "hover-elevon-stuck", "hover-engine-out",
            "hover-gusts", "takeoff-hover-land", "transition-out-and-back"]

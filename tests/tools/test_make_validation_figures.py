@@ -7,7 +7,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "tools" / "make_validation_figures.py"
 PNG_MAGIC = b"\x89PNG"
 EXPECTED = ("apc17x12_ct_cp.png", "hover_point.png", "glauert_slipstream.png",

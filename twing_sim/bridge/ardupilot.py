@@ -11,7 +11,7 @@ specific force), ``position`` (m NED from home), ``velocity`` (m/s NED) and ``qu
 code (Q_TAILSIT_ENABLE) takes the fixed-wing body axes.
 
 PWM to commands: u = (pwm - 1000) / 1000 for propellers, (pwm - 1500) / 500 for control
-surfaces, then the vehicle's ``[bridge.ardupilot]`` table (:mod:`twing_sim.vehicle_bridge`);
+surfaces, then the vehicle's ``[bridge.ardupilot]`` table (:mod:`twing_sim.vehicle.bridge_spec`);
 pwm 0 (an unassigned output) counts as idle / neutral.
 
 Frame counting: ``frame_count`` increments per packet. A smaller count than the last one

@@ -1,6 +1,6 @@
 """The transport-independent lockstep core of the SITL bridges.
 
-A :class:`Lockstep` owns one single-vehicle :class:`~twing_sim.simulator.Simulator` built with
+A :class:`Lockstep` owns one single-vehicle :class:`~twing_sim.sim.simulator.Simulator` built with
 sensors and advances it for a protocol adapter (:mod:`twing_sim.bridge.px4`,
 :mod:`twing_sim.bridge.ardupilot`). The adapters move bytes; the core keeps the clock, the
 connection state, the events and the flight log:
@@ -35,8 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-from twing_sim.sensors import SensorReadings
-from twing_sim.simulator import Commands, Simulator, State
+from twing_sim.plant.sensors import SensorReadings
+from twing_sim.sim.simulator import Commands, Simulator, State
 
 __all__ = ["BridgeEvent", "Frame", "LinkCounters", "Lockstep"]
 
@@ -261,7 +261,7 @@ class Lockstep:
 
     def save_log(self, path: str | Path, extra: dict | None = None) -> Path:
         """Write :meth:`log` as Parquet (atomically) with the events and counters."""
-        from twing_sim.flight_log import save_log  # noqa: PLC0415 (pyarrow only when saving)
+        from twing_sim.sim.flight_log import save_log  # noqa: PLC0415 (pyarrow only when saving)
 
         log, starts = self.log()
         sim = self.sim

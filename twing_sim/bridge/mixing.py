@@ -1,6 +1,6 @@
 """Autopilot output channels to plant commands, through a vehicle's output table.
 
-:class:`OutputMixer` turns a :class:`~twing_sim.vehicle_bridge.OutputMap` into one weight
+:class:`OutputMixer` turns a :class:`~twing_sim.vehicle.bridge_spec.OutputMap` into one weight
 matrix per actuator kind (row = actuator in vehicle-file order, column = channel, each row the
 mean of its channels), so a message's channel vector becomes ``Commands`` with two small
 matrix products: throttle = clip(W_t u * scale + offset, 0, 1), surfaces_rad = W_s u * scale +
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from twing_sim.simulator import Commands
-from twing_sim.vehicle_bridge import AUTOPILOT_CHANNELS, OutputMap, resolve_output_map
+from twing_sim.sim.simulator import Commands
+from twing_sim.vehicle.bridge_spec import AUTOPILOT_CHANNELS, OutputMap, resolve_output_map
 
 __all__ = ["OutputMixer"]
 

@@ -26,7 +26,7 @@ Sent per frame (all body vectors and the attitude in PX4's tail-sitter hover fra
 
 Received: ``HIL_ACTUATOR_CONTROLS`` (``controls[16]``; ``mode`` bit 128 = armed, else idle and
 neutral; ``flags`` bit 0 = lockstep) mapped to throttles and deflections by the vehicle's
-``[bridge.px4]`` table (:mod:`twing_sim.vehicle_bridge`); COMMAND_LONG 511 (answered with a
+``[bridge.px4]`` table (:mod:`twing_sim.vehicle.bridge_spec`); COMMAND_LONG 511 (answered with a
 COMMAND_ACK); HEARTBEAT. Other valid messages are counted as ignored; garbage, corrupt or
 truncated frames and unknown ids are counted by the framer and skipped.
 """

@@ -36,8 +36,8 @@ from aero.slipstream import (
     SlipstreamProfile,
     validity_ratio,
 )
-from twing_sim.cli import CliError
-from twing_sim.cli import log_line as _log
+from twing_sim.cli.common import CliError
+from twing_sim.cli.common import log_line as _log
 
 _SLIPSTREAM_MODELS = {"blade-element": SlipstreamModel.BLADE_ELEMENT,
                       "glauert": SlipstreamModel.GLAUERT}
@@ -157,7 +157,7 @@ class Source:
 
 
 def load_source(args: argparse.Namespace) -> Source:
-    from twing_sim.vehicle import load_propeller, load_vehicle  # noqa: PLC0415
+    from twing_sim.vehicle.model import load_propeller, load_vehicle  # noqa: PLC0415
 
     if args.vehicle is not None:
         vehicle = load_vehicle(args.vehicle)
@@ -335,7 +335,7 @@ def _safe_name(name: str) -> str:
 
 
 def write_plots(runs: list[PropRun], folder: Path) -> list[Path]:
-    from aero import plotting  # noqa: PLC0415 (matplotlib only when plotting)
+    from aero.plotting import propeller as plotting  # noqa: PLC0415 (matplotlib only when plotting)
 
     paths = []
     for run in runs:

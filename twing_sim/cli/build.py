@@ -3,7 +3,7 @@ parsers live in ``twing_sim.cli``).
 
 ``aero build``: solve an envelope (default: the shipped ``default``, the paper's Table 4)
 for a vehicle into one database file (``--out``, else the user cache of
-``twing_sim.aero_cache``, where an existing database is reported and kept), in parallel
+``twing_sim.database.cache``, where an existing database is reported and kept), in parallel
 (``--workers N`` processes, or a dask.distributed scheduler with ``--dask ADDRESS``), with a
 progress bar and checkpoints in ``OUT.work``; an interrupted build (Ctrl-C, SIGTERM, a kill)
 goes on with ``--resume``. stdout gets one line: the file written.
@@ -22,8 +22,8 @@ import sys
 import time
 from pathlib import Path
 
-from twing_sim.cli import CliError
-from twing_sim.cli import log_line as _log
+from twing_sim.cli.common import CliError
+from twing_sim.cli.common import log_line as _log
 
 
 @contextlib.contextmanager
@@ -67,8 +67,8 @@ def run_build(args: argparse.Namespace) -> int:
     """``twing-sim aero build``: see the module docstring."""
     from aero.database import DatabaseError
     from aero.mesh import Grid
-    from twing_sim import aero_cache
-    from twing_sim.vehicle import load_vehicle
+    from twing_sim.database import cache as aero_cache
+    from twing_sim.vehicle.model import load_vehicle
 
     t0 = time.perf_counter()
     try:
@@ -210,7 +210,7 @@ def spanwise_sheet(path: Path, attrs, vehicle, condition, folder: Path) -> dict:
     import math
 
     from aero.cases import CaseSettings, FlightCondition, solve_condition
-    from aero.plotting_span import plot_spanwise_sheet, spanwise_loads
+    from aero.plotting.span import plot_spanwise_sheet, spanwise_loads
 
     speed, alpha, beta, throttle = condition
     t0 = time.perf_counter()
@@ -234,7 +234,7 @@ def spanwise_sheet(path: Path, attrs, vehicle, condition, folder: Path) -> dict:
 
 def _database_vehicle(path: Path, attrs, spec: str | None):
     """The vehicle of a database: ``--vehicle`` or its ``vehicle_name``; aero hashes match."""
-    from twing_sim.vehicle import load_vehicle
+    from twing_sim.vehicle.model import load_vehicle
 
     name = spec or str(attrs.get("vehicle_name", ""))
     if not name:
@@ -251,11 +251,11 @@ def _database_vehicle(path: Path, attrs, spec: str | None):
 def run_plot(args: argparse.Namespace) -> int:
     """``twing-sim aero plot FILE --plot DIR [--condition V,ALPHA,BETA,THROTTLE ...]``: the
     paper's Figs. 26-28 of a database and a spanwise-load sheet per condition (solved
-    afresh with the database's vehicle and grid, ``aero.plotting_span``). ``--json``:
+    afresh with the database's vehicle and grid, ``aero.plotting.span``). ``--json``:
     ``{"figures": [PATH], "spanwise": [{"condition", "file", "grid", "surfaces": [{"surface",
     "side", "coordinate", "lift_inviscid_N", "lift_viscous_N"}]}]}``."""
     from aero.database import DatabaseError, open_database
-    from aero.plotting_db import plot_database
+    from aero.plotting.database import plot_database
 
     conditions = [_condition(c) for c in args.condition or ()]
     path, folder = Path(args.file), Path(args.plot)

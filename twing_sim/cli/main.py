@@ -2,7 +2,7 @@
 
 Layout: ``main`` builds one :mod:`argparse` tree from small registrar functions, one per
 command, and calls the handler the chosen command stored in ``args.handler``. Handlers live
-in their own modules (``twing_sim.cli_aero`` for the ``aero`` group) and are imported only
+in their own modules (``twing_sim.cli.aero`` for the ``aero`` group) and are imported only
 when their command runs, so ``twing-sim --help`` stays fast. To add a command, write a
 registrar ``_add_<name>(subparsers)`` that adds its parser and sets
 ``handler=_lazy("module", "function")``, and list it in ``TOP_LEVEL_COMMANDS`` (``trim``,
@@ -18,69 +18,23 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import math
 import os
 import re
 import sys
 from collections.abc import Callable, Sequence
 
 from twing_sim import __version__
-
-EXIT_OK = 0
-EXIT_INTERNAL = 1
-EXIT_USAGE = 2
+from twing_sim.cli.common import (
+    EXIT_INTERNAL,
+    EXIT_OK,
+    EXIT_USAGE,
+    CliError,
+    finite_float,
+    float_list,
+    int_at_least,
+)
 
 __all__ = ["AERO_COMMANDS", "TOP_LEVEL_COMMANDS", "CliError", "build_parser", "main"]
-
-
-class CliError(Exception):
-    """Bad input found by a command: printed as one line on stderr, exit code 2."""
-
-
-def log_line(message: str) -> None:
-    """One progress/log line on stderr (stdout is for results), ``twing-sim: ...``."""
-    print(f"twing-sim: {message}", file=sys.stderr, flush=True)
-
-
-# --------------------------------------------------------------------------- argument types
-def float_list(text: str) -> tuple[float, ...]:
-    """A number or a comma-separated list of finite numbers (``6.096`` or ``0,5,10``)."""
-    items = [t.strip() for t in str(text).split(",")]
-    try:
-        values = tuple(float(t) for t in items)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a number or comma-separated numbers, got {text!r}") from None
-    if not values or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
-    return values
-
-
-def finite_float(text: str) -> float:
-    """One finite number."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
-
-
-def int_at_least(low: int) -> Callable[[str], int]:
-    """An integer type that must be >= ``low``."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"must be >= {low}, got {value}")
-        return value
-
-    parse.__name__ = f"integer >= {low}"
-    return parse
 
 
 def _lazy(module: str, function: str) -> Callable[[argparse.Namespace], int]:
@@ -145,7 +99,7 @@ def _add_aero_prop(aero_commands) -> None:
                    help="blade elements along the radius")
     p.add_argument("--azimuth", type=int_at_least(4), default=36, metavar="N",
                    help="azimuth stations around the disc")
-    p.set_defaults(handler=_lazy("twing_sim.cli_aero", "run_prop"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.aero", "run_prop"))
 
 
 # --------------------------------------------------------------------------- aero solve, ...
@@ -174,7 +128,7 @@ def _add_aero_solve(aero_commands) -> None:
     p.add_argument("--plot", metavar="DIR",
                    help="write Figs. 20-22 (input velocity, input angle of attack, lift per "
                         "unit span) as PNG files into DIR")
-    p.set_defaults(handler=_lazy("twing_sim.cli_solve", "run_solve"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.solve", "run_solve"))
 
 
 def _add_aero_polar(aero_commands) -> None:
@@ -196,7 +150,7 @@ def _add_aero_polar(aero_commands) -> None:
     p.add_argument("--grid", default="medium", metavar="GRID", help=_GRID_HELP)
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     p.add_argument("--plot", metavar="DIR", help="write Fig. 19 (CL, CD, Cm) as PNG into DIR")
-    p.set_defaults(handler=_lazy("twing_sim.cli_solve", "run_polar"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.solve", "run_polar"))
 
 
 def _add_aero_mesh(aero_commands) -> None:
@@ -218,7 +172,7 @@ def _add_aero_mesh(aero_commands) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     p.add_argument("--plot", metavar="DIR",
                    help="write Figs. 11, 12, 14 (3-D view, planform, front view) into DIR")
-    p.set_defaults(handler=_lazy("twing_sim.cli_solve", "run_mesh"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.solve", "run_mesh"))
 
 
 def _add_aero_build(aero_commands) -> None:
@@ -240,7 +194,7 @@ def _add_aero_build(aero_commands) -> None:
     p.add_argument("--out", metavar="FILE", help="the database file (default: the user cache)")
     p.add_argument("--chunk", type=int_at_least(1), default=64, metavar="N",
                    help="conditions per checkpoint file")
-    p.set_defaults(handler=_lazy("twing_sim.cli_build", "run_build"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.build", "run_build"))
 
 
 def _add_aero_info(aero_commands) -> None:
@@ -249,7 +203,7 @@ def _add_aero_info(aero_commands) -> None:
         description="Axes, counts and provenance of an aero database file.")
     p.add_argument("file", metavar="FILE", help="the database file (.nc)")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
-    p.set_defaults(handler=_lazy("twing_sim.cli_build", "run_info"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.build", "run_info"))
 
 
 def _add_aero_plot(aero_commands) -> None:
@@ -268,7 +222,7 @@ def _add_aero_plot(aero_commands) -> None:
     p.add_argument("--vehicle", metavar="NAME|FILE", help="the database's vehicle (default: "
                    "its vehicle_name attribute; its aero hash must match the file's)")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
-    p.set_defaults(handler=_lazy("twing_sim.cli_build", "run_plot"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.build", "run_plot"))
 
 
 # --------------------------------------------------------------------------- the tree
@@ -312,7 +266,7 @@ def _add_trim(commands) -> None:
         description="Controls and attitude for still-air hover, crosswind hover (tilted into "
                     "the wind) or level flight at --airspeed, from the aero database.")
     _add_trim_options(p)
-    p.set_defaults(handler=_lazy("twing_sim.cli_trim", "run_trim"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.trim", "run_trim"))
 
 
 def _add_linearize(commands) -> None:
@@ -321,7 +275,7 @@ def _add_linearize(commands) -> None:
         description="Numerical linearisation (12-state error dynamics) about the trim of "
                     "'twing-sim trim'; A, B, labels and eigenvalues.")
     _add_trim_options(p)
-    p.set_defaults(handler=_lazy("twing_sim.cli_trim", "run_linearize"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.trim", "run_linearize"))
 
 
 def _add_replay(commands) -> None:
@@ -339,14 +293,14 @@ def _add_replay(commands) -> None:
     p.add_argument("--vehicle-index", type=int_at_least(0), default=0, metavar="I",
                    help="the vehicle of a batch log (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
-    p.set_defaults(handler=_lazy("twing_sim.cli_replay", "run_replay"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.replay", "run_replay"))
 
 
 def _add_scenarios(commands) -> None:
     p = commands.add_parser("scenarios", help="list the shipped scenarios",
                             description="The shipped scenarios (twing-sim run NAME).")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
-    p.set_defaults(handler=_lazy("twing_sim.cli_run", "run_list"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.run", "run_list"))
 
 
 def _add_run(commands) -> None:
@@ -364,7 +318,7 @@ def _add_run(commands) -> None:
     p.add_argument("--database", metavar="FILE",
                    help="an aero database file (default: the scenario's cached one, built if "
                         "missing)")
-    p.set_defaults(handler=_lazy("twing_sim.cli_run", "run_scenario_command"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.run", "run_scenario_command"))
 
 
 def _add_sitl(commands) -> None:
@@ -394,7 +348,7 @@ def _add_sitl(commands) -> None:
                    "sitl-<autopilot>.parquet)")
     p.add_argument("--rerun", metavar="FILE.rrd", help="also write a rerun recording")
     p.add_argument("--json", action="store_true", help="one JSON summary on stdout")
-    p.set_defaults(handler=_lazy("twing_sim.cli_sitl", "run_sitl"))
+    p.set_defaults(handler=_lazy("twing_sim.cli.sitl", "run_sitl"))
 
 
 #: Registrars of the top-level commands.
@@ -444,7 +398,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse: usage error (2) or --help / --version (0)
         code = exc.code
         return code if isinstance(code, int) else (EXIT_OK if code is None else EXIT_USAGE)
-    from twing_sim.config import ConfigError  # noqa: PLC0415 (stdlib-only, light)
+    from twing_sim.vehicle.validation import ConfigError  # noqa: PLC0415 (stdlib-only, light)
 
     try:
         return int(args.handler(args) or EXIT_OK)

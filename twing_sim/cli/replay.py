@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from twing_sim.cli import CliError
+from twing_sim.cli.common import CliError
 
 __all__ = ["run_replay"]
 
@@ -29,7 +29,7 @@ def _log(msg: str) -> None:
 
 
 def _vehicle(args, meta: dict, source: Path):
-    from twing_sim.vehicle import load_vehicle  # noqa: PLC0415
+    from twing_sim.vehicle.model import load_vehicle  # noqa: PLC0415
 
     name = args.vehicle or meta.get("vehicle")
     if not name:
@@ -44,7 +44,7 @@ def _vehicle(args, meta: dict, source: Path):
 
 def run_replay(args: argparse.Namespace) -> int:
     """The ``replay`` handler (see the module docstring)."""
-    from twing_sim import replay  # noqa: PLC0415 (rerun only when replaying)
+    from twing_sim.replay import recording as replay  # noqa: PLC0415 (rerun only when replaying)
 
     t0 = time.perf_counter()
     source = Path(args.file)
@@ -58,7 +58,7 @@ def run_replay(args: argparse.Namespace) -> int:
             raise CliError(f"{source} is an .rrd already; --save converts flight logs only")
         rrd = source
     else:
-        from twing_sim.flight_log import load_log  # noqa: PLC0415
+        from twing_sim.sim.flight_log import load_log  # noqa: PLC0415
 
         try:
             log, meta = load_log(source)

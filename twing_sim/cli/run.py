@@ -12,9 +12,9 @@ import argparse
 import json
 from pathlib import Path
 
-from twing_sim.cli import CliError
-from twing_sim.cli import log_line as _log
-from twing_sim.cli_aero import to_json_value
+from twing_sim.cli.aero import to_json_value
+from twing_sim.cli.common import CliError
+from twing_sim.cli.common import log_line as _log
 
 
 def run_list(args: argparse.Namespace) -> int:
@@ -59,13 +59,13 @@ def run_scenario_command(args: argparse.Namespace) -> int:
         raise CliError(f"--database {args.database}: no such file")
     recorder = None
     if args.rerun:
-        from twing_sim.replay import LiveRecorder
+        from twing_sim.replay.recording import LiveRecorder
 
-    from twing_sim import aero_cache
+    from twing_sim.database import cache as aero_cache
 
     database = args.database or aero_cache.load_or_build(sc.vehicle, grid=sc.database_grid)
     if args.rerun:
-        from twing_sim.vehicle import load_vehicle
+        from twing_sim.vehicle.model import load_vehicle
 
         recorder = LiveRecorder(args.rerun, load_vehicle(sc.vehicle), database=database)
     try:

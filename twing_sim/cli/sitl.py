@@ -9,7 +9,7 @@ the connection events as they happen and, every 5 s, the simulated time, the sim
 (steps/s) and the real-time factor. The flight log (``--log FILE.parquet``, default
 ``sitl-<autopilot>.parquet``) is written on exit, Ctrl-C and SIGTERM included, with the
 link events and counters in its metadata; ``--rerun FILE.rrd`` records the flight live into
-a rerun recording (``twing_sim.replay.LiveRecorder``, fed at every progress report and at
+a rerun recording (``twing_sim.replay.recording.LiveRecorder``, fed at every progress report and at
 exit). stdout: one line (the log path) or, with
 ``--json``, one document ``{"autopilot", "port", "steps", "sim_seconds", "seconds",
 "real_time_factor", "steps_per_second", "events": [...], "link": {...}, "log", "rerun"}``.
@@ -24,7 +24,7 @@ import sys
 import time
 from pathlib import Path
 
-from twing_sim.cli import CliError
+from twing_sim.cli.common import CliError
 
 __all__ = ["run_sitl"]
 
@@ -39,8 +39,8 @@ def _on_sigterm(signum, frame):
 
 def _build(args: argparse.Namespace):
     from twing_sim.bridge.lockstep import Lockstep  # noqa: PLC0415 (heavy: numba kernels)
-    from twing_sim.simulator import Simulator  # noqa: PLC0415
-    from twing_sim.wind import WindParams  # noqa: PLC0415
+    from twing_sim.plant.wind import WindParams  # noqa: PLC0415
+    from twing_sim.sim.simulator import Simulator  # noqa: PLC0415
 
     wind = WindParams.from_config(speed_mps=args.wind, direction_from_deg=0.0)
     home_alt_m = 488.0  # PX4 SITL's default home (47.397742 N, 8.545594 E, 488 m AMSL)
@@ -72,7 +72,7 @@ class _LiveRerun:
     flight so far as ``<stem>.flight<k>.rrd`` and starts a new recording."""
 
     def __init__(self, path: Path, sim, database) -> None:
-        from twing_sim.replay import LiveRecorder
+        from twing_sim.replay.recording import LiveRecorder
 
         self._cls, self.path, self.sim, self.database = LiveRecorder, Path(path), sim, database
         self.finished: list[str] = []

@@ -39,10 +39,10 @@ from aero.cases import (
 from aero.geometry import AeroGeometry, SurfaceKind
 from aero.mesh import Grid, Mesh, SlipstreamEdge, build_mesh
 from aero.slipstream import SlipstreamModel
-from twing_sim.cli import CliError
-from twing_sim.cli import log_line as _log
-from twing_sim.cli_aero import to_json_value
-from twing_sim.vehicle import load_vehicle
+from twing_sim.cli.aero import to_json_value
+from twing_sim.cli.common import CliError
+from twing_sim.cli.common import log_line as _log
+from twing_sim.vehicle.model import load_vehicle
 
 #: Units of a force and a moment derivative per perturbation unit ("per").
 _DERIV_UNITS = {"m/s": ("N/(m/s)", "N m/(m/s)"), "rad": ("N/rad", "N m/rad"),
@@ -205,7 +205,7 @@ def run_solve(args: argparse.Namespace) -> int:
     _log(f"aero solve: {result.n_panels} panels, {len(result.case_names)} load cases in "
          f"{result.seconds:.2f} s")
     if folder is not None:
-        from aero import plotting_panel as pp  # noqa: PLC0415 (matplotlib only when plotting)
+        from aero.plotting import panel as pp  # noqa: PLC0415 (matplotlib only when plotting)
 
         wing = first_wing_index(vehicle.aero)
         label = (f"{vehicle.name}: V = {args.airspeed:g} m/s, alpha = {args.alpha:g} deg, "
@@ -277,7 +277,7 @@ def run_polar(args: argparse.Namespace) -> int:
            "panels": panels, "seconds": seconds}
     _log(f"aero polar: {len(alphas)} angles in {seconds:.2f} s")
     if folder is not None:
-        from aero import plotting_panel as pp  # noqa: PLC0415
+        from aero.plotting import panel as pp  # noqa: PLC0415
 
         label = (f"{vehicle.name}, V = {args.airspeed:g} m/s, "
                  + ("no power" if args.no_power else f"throttle {throttle:g}"))
@@ -343,7 +343,7 @@ def run_mesh(args: argparse.Namespace) -> int:
                                 for p, e in zip(geometry.propellers, edges, strict=True)],
            "grid": _grid_doc(args.grid, grid)}
     if folder is not None:
-        from aero import plotting_panel as pp  # noqa: PLC0415
+        from aero.plotting import panel as pp  # noqa: PLC0415
 
         label = f"{vehicle.name}, grid {args.grid}, " + (
             "reference slipstream" if not solved else

@@ -14,16 +14,16 @@ import time
 
 import numpy as np
 
-from twing_sim.cli import CliError
-from twing_sim.cli import log_line as _log
-from twing_sim.cli_aero import to_json_value
+from twing_sim.cli.aero import to_json_value
+from twing_sim.cli.common import CliError
+from twing_sim.cli.common import log_line as _log
 
 
 def _model_and_trim(args: argparse.Namespace):
-    from twing_sim import aero_cache
-    from twing_sim.aero_tables import AeroTables
-    from twing_sim.trim import PlantModel, trim_hover, trim_level
-    from twing_sim.vehicle import load_vehicle
+    from twing_sim.database import cache as aero_cache
+    from twing_sim.database.lookup import AeroTables
+    from twing_sim.sim.trim import PlantModel, trim_hover, trim_level
+    from twing_sim.vehicle.model import load_vehicle
 
     vehicle = load_vehicle(args.vehicle)
     if args.airspeed < 0.0:
@@ -69,7 +69,7 @@ def run_trim(args: argparse.Namespace) -> int:
 
 
 def run_linearize(args: argparse.Namespace) -> int:
-    from twing_sim.trim import linearize
+    from twing_sim.sim.trim import linearize
 
     t0 = time.perf_counter()
     model, point = _model_and_trim(args)

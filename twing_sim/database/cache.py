@@ -12,7 +12,7 @@ resumes from its checkpoints, and concurrent callers wait for one another (a loc
 
 Envelope files (``load_envelope``): TOML, validated like vehicle files (errors name the file,
 the key, the value and what is allowed). Shipped: ``default`` (the paper's Table 4 extended
-down to throttle 0) and ``test`` (same ranges, coarse axes) in ``twing_sim/data/envelopes``::
+down to throttle 0) and ``test`` (same ranges, coarse axes) in ``twing_sim/database/envelopes``::
 
     name? = "default"                  (default: the file stem)
     deflections_deg? = [5.0, 15.0]     (tabulated control deflections, > 0; each surface is
@@ -37,7 +37,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from twing_sim.config import ConfigError, Table, content_hash, load_toml
+from twing_sim.vehicle.validation import ConfigError, Table, content_hash, load_toml
 
 __all__ = ["EnvelopeFileError", "LoadedEnvelope", "build", "cache_dir", "database_path",
            "load_envelope", "load_or_build", "shipped_envelopes", "test_database"]
@@ -67,11 +67,11 @@ class LoadedEnvelope:
 
 # --------------------------------------------------------------------------- envelope files
 def _envelope_dir():
-    return resources.files("twing_sim").joinpath("data", "envelopes")
+    return resources.files("twing_sim.database").joinpath("envelopes")
 
 
 def shipped_envelopes() -> tuple[str, ...]:
-    """Names of the envelope files shipped in ``twing_sim/data/envelopes``."""
+    """Names of the envelope files shipped in ``twing_sim/database/envelopes``."""
     return tuple(sorted(p.name[:-5] for p in _envelope_dir().iterdir()
                         if p.name.endswith(".toml")))
 
@@ -169,7 +169,7 @@ def cache_dir() -> Path:
 
 
 def _vehicle(vehicle):
-    from twing_sim.vehicle import Vehicle, load_vehicle
+    from twing_sim.vehicle.model import Vehicle, load_vehicle
 
     return vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
 

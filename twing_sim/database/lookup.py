@@ -45,7 +45,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from twing_sim.simd import WIDTH, weighted_rows8
+from twing_sim.database.simd import WIDTH, weighted_rows8
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "RATE_CASES", "AeroLoads", "AeroTables",
            "flight_condition", "lookup_kernel", "lookup_kernel_into",

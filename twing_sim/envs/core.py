@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from twing_sim.simulator import compiled_entry
-from twing_sim.wind import W20_MPS, WindParams
+from twing_sim.plant.wind import W20_MPS, WindParams
+from twing_sim.sim.simulator import compiled_entry
 
 GRAVITY_MPS2 = 9.80665
 ACTION_MODES = ("actuators", "rates")
@@ -205,7 +205,7 @@ class EnvCore:
                  episode_length_s: float = 10.0, rate_max_radps: float = 2.0,
                  rate_gain_per_s: float = 8.0, record: bool = False,
                  parallel: bool | None = None, vehicle: str = "twing") -> None:
-        from twing_sim.simulator import Simulator
+        from twing_sim.sim.simulator import Simulator
 
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode = {action_mode!r}: one of {ACTION_MODES}")
@@ -352,7 +352,7 @@ class EnvCore:
 
 def _tilted_hover_quaternion(axis: np.ndarray, angle: float) -> np.ndarray:
     """The hover attitude (body X up) rotated by ``angle`` rad about the NED ``axis``."""
-    from twing_sim.quaternion import quat_from_axis_angle, quat_multiply
-    from twing_sim.simulator import UPRIGHT_QUAT
+    from twing_sim.plant.quaternion import quat_from_axis_angle, quat_multiply
+    from twing_sim.sim.simulator import UPRIGHT_QUAT
 
     return quat_multiply(quat_from_axis_angle(axis, angle), UPRIGHT_QUAT)

@@ -53,7 +53,7 @@ SPACES_DOC = """
     ``velocity_offset_mps``, ``tilt_deg``, ``rate_offset_radps`` (initial offsets, ±),
     ``render_mode`` (None or ``"rgb_array"``), ``record_path`` (a ``.parquet`` flight log of
     the last episode, written when it ends and at ``close()``; an ``.rrd`` beside it when
-    :mod:`twing_sim.replay` is available).
+    :mod:`twing_sim.replay.recording` is available).
     """
 
 _RAND_KEYS = ("wind_speed_mps", "turbulence_w20_mps", "mass_scale", "aero_scale",
@@ -148,7 +148,7 @@ class TwingEnv(gym.Env):
             return
         self._unsaved = False
         path = self.core.sim.save_log(self.record_path)
-        from twing_sim.replay import log_to_rrd
+        from twing_sim.replay.recording import log_to_rrd
 
         sim = self.core.sim
         log_to_rrd(sim.log(), sim.vehicle, Path(path).with_suffix(".rrd"))

@@ -19,7 +19,7 @@ class DesignedHoverPolicy:
 
     def __init__(self, env) -> None:
         from controllers.hover import HoverController
-        from twing_sim.trim import PlantModel
+        from twing_sim.sim.trim import PlantModel
 
         self.core = env.unwrapped.core
         if self.core.mode != 0 or self.core.n != 1:
@@ -34,7 +34,7 @@ class DesignedHoverPolicy:
 
     def __call__(self, obs) -> np.ndarray:
         from controllers.hover import HoverReference
-        from twing_sim.simulator import State
+        from twing_sim.sim.simulator import State
 
         core, sim = self.core, self.core.sim
         x = sim.state_array[0]

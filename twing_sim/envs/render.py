@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from twing_sim.quaternion import quat_to_matrix
+from twing_sim.plant.quaternion import quat_to_matrix
 
 
 def _outlines(vehicle) -> list[np.ndarray]:

@@ -29,7 +29,7 @@ Rotating inertia: each power unit (propeller + engine rotating parts) has the in
 about its shaft (``estimate_rotor_inertia_kgm2`` unless given) and turns with Ω_p = 2π rpm/60
 about its thrust axis a_p in the sense s_p (``Rotation.sign``): angular momentum in body axes
 h = Σ I_p Ω_p s_p a_p (``rotor_momentum_body``, the gyroscopic input of
-``twing_sim.rigid_body``) and spin-up reaction -dh/dt (``rotor_spinup_moment_body``).
+``twing_sim.plant.rigid_body``) and spin-up reaction -dh/dt (``rotor_spinup_moment_body``).
 """
 
 from __future__ import annotations

@@ -6,8 +6,8 @@ Composition: if q_ab takes b-vectors to a and q_bc takes c-vectors to b, q_ac = 
 
 Every function takes arrays of shape (..., 4) (and (..., 3) vectors, (..., 3, 3) matrices)
 and broadcasts the leading axes. These are numpy functions for users, tests, controllers and
-logs; the compiled kernels of :mod:`twing_sim.rigid_body` write the same formulas out inline.
-(``twing_sim.rigid_body.normalize_quaternions`` is the compiled kernel for batched states.)
+logs; the compiled kernels of :mod:`twing_sim.plant.rigid_body` write the same formulas out inline.
+(``twing_sim.plant.rigid_body.normalize_quaternions`` is the compiled kernel for batched states.)
 """
 
 from __future__ import annotations

@@ -1,10 +1,4 @@
-"""The plant's environment: the random-stream machinery shared by the stochastic models, and
-one import point for the atmosphere, wind and ground models.
-
-The models live in three modules (re-exported here, loaded lazily so that importing one does
-not compile the others): :mod:`twing_sim.atmosphere` (ISA 1976), :mod:`twing_sim.wind` (steady
-wind, 1 - cos gusts, Dryden turbulence) and :mod:`twing_sim.ground` (spring-damper feet with
-regularised Coulomb friction). :mod:`twing_sim.sensors` uses the random streams below too.
+"""Random streams shared by the stochastic plant models (wind turbulence, sensor noise).
 
 Every model is (a) a frozen dataclass of float64 parameter arrays, (b) pure
 ``@numba.njit(cache=True)`` kernels on batched arrays (leading axis N vehicles) and (c) a thin
@@ -26,7 +20,6 @@ single runs seeded s0 .. sN-1 bit for bit.
 
 from __future__ import annotations
 
-import importlib
 import zlib
 from collections.abc import Sequence
 from typing import Any
@@ -36,23 +29,6 @@ import numpy as np
 SeedLike = int | np.random.SeedSequence | Sequence[int | np.random.SeedSequence] | None
 
 __all__ = ["NormalBlocks", "SeedLike", "stream_generator", "vehicle_seed_sequences"]
-
-_LAZY = {
-    "twing_sim.atmosphere": ("AtmosphereParams", "G0_MPS2", "Isa", "geopotential_altitude",
-                             "isa", "isa_point"),
-    "twing_sim.wind": ("Gust", "W20_MPS", "Wind", "WindParams", "dryden_psd", "dryden_scales"),
-    "twing_sim.ground": ("ContactForces", "GroundParams", "ground_contact",
-                         "ground_contact_kernel"),
-}
-_WHERE = {name: mod for mod, names in _LAZY.items() for name in names}
-__all__ += sorted(_WHERE)
-
-
-def __getattr__(name: str) -> Any:  # PEP 562 lazy re-exports
-    if name in _WHERE:
-        return getattr(importlib.import_module(_WHERE[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
 
 def vehicle_seed_sequences(seed: SeedLike, batch: int) -> list[np.random.SeedSequence]:
     """One SeedSequence per vehicle from a DESIGN.md ``seed`` (see the module docstring)."""

@@ -17,7 +17,7 @@ axes, full 3x3, its inverse precomputed)::
 ``h_rotors`` (N, 3) is the spinning propellers' angular momentum in body axes (N m s),
 h = Σ_p I_p Ω_p s_p a_p (I_p rotating inertia, Ω_p = 2π rpm/60, s_p the rotation sign
 ``Rotation.sign``, a_p the unit thrust axis), an input: the gyroscopic term. The power units
-own the rotating inertia (``twing_sim.engine``: ``estimate_rotor_inertia_kgm2``,
+own the rotating inertia (``twing_sim.plant.engine``: ``estimate_rotor_inertia_kgm2``,
 ``rotor_momentum_body``). Spin-up reaction: while a rotor accelerates the body feels
 -dh/dt = -Σ I_p dΩ_p/dt s_p a_p, an optional moment (``engine.rotor_spinup_moment_body``) the
 caller adds to ``moment`` (with quasi-steady rpm from the aero database, dΩ/dt is the rpm
@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from twing_sim.quaternion import quat_to_matrix
+from twing_sim.plant.quaternion import quat_to_matrix
 
 __all__ = [
     "G0_MPS2", "I_OMEGA", "I_POS", "I_QUAT", "I_VEL", "OMEGA", "POS", "QUAT", "STATE_SIZE",

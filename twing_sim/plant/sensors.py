@@ -40,7 +40,7 @@ an update becomes the output that many steps later, ``fresh`` set in that step. 
 update arrives a sensor holds the noise-free, biased reading of the state at reset.
 
 Random numbers: per vehicle one child stream per sensor, named ``"sensors.<name>"``
-(:mod:`twing_sim.environment`); a reset reads one row of normals per sensor (turn-on bias,
+(:mod:`twing_sim.plant.random_streams`); a reset reads one row of normals per sensor (turn-on bias,
 initial Gauss-Markov bias), an update one row (white noise, bias drive), so a batch equals
 single runs bit for bit and changing one sensor never changes another's noise.
 """
@@ -54,10 +54,15 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from twing_sim.atmosphere import G0_MPS2, geopotential_altitude_point, isa_point
-from twing_sim.environment import NormalBlocks, SeedLike, stream_generator, vehicle_seed_sequences
-from twing_sim.ground import rotation_body_to_ned
-from twing_sim.vehicle_sensors import SensorConfig
+from twing_sim.plant.atmosphere import G0_MPS2, geopotential_altitude_point, isa_point
+from twing_sim.plant.ground import rotation_body_to_ned
+from twing_sim.plant.random_streams import (
+    NormalBlocks,
+    SeedLike,
+    stream_generator,
+    vehicle_seed_sequences,
+)
+from twing_sim.vehicle.sensor_spec import SensorConfig
 
 __all__ = ["DEFAULT_HOME", "DEFAULT_MAGNETIC_FIELD_NED_T", "SENSOR_NAMES", "SensorParams",
            "SensorReadings", "Sensors", "magnetic_field_ned", "sensors_reset_kernel",

@@ -47,7 +47,7 @@ Axes: the turbulence is generated in the spec's low-altitude axes, aligned with 
 u along the horizontal steady wind (towards where it blows; north if it is below 0.1 m/s), v
 horizontal 90 deg to its right, w down; then rotated into NED. Rotational (p, q, r) gusts and
 a wind-shear profile are not modelled. Random numbers: one stream ``"wind.turbulence"`` per
-vehicle (:mod:`twing_sim.environment`), one row of 5 normals per step and per reset.
+vehicle (:mod:`twing_sim.plant.random_streams`), one row of 5 normals per step and per reset.
 """
 
 from __future__ import annotations
@@ -58,7 +58,12 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from twing_sim.environment import NormalBlocks, SeedLike, stream_generator, vehicle_seed_sequences
+from twing_sim.plant.random_streams import (
+    NormalBlocks,
+    SeedLike,
+    stream_generator,
+    vehicle_seed_sequences,
+)
 
 __all__ = ["Gust", "Wind", "WindParams", "W20_MPS", "dryden_psd", "dryden_scales",
            "wind_kernel"]
@@ -306,7 +311,7 @@ class Wind:
     ``step(t_s, position_ned_m, velocity_ned_mps)`` returns the wind (N, 3) NED at ``t_s``
     (scalar or (N,)) and advances the turbulence by ``dt_s``; ``turbulence_ned_mps`` holds the
     turbulence part of the last step. ``ground_z_ned_m`` is the NED z of the ground plane (the
-    turbulence uses the height above it). Seeds as :mod:`twing_sim.environment`.
+    turbulence uses the height above it). Seeds as :mod:`twing_sim.plant.random_streams`.
     """
 
     STREAM = "wind.turbulence"

@@ -1,5 +1,5 @@
 """What a replay shows, without rerun: the vehicle's 3-D model and the quantities derived
-from a flight log (pure numpy; :mod:`twing_sim.replay` sends them to rerun).
+from a flight log (pure numpy; :mod:`twing_sim.replay.recording` sends them to rerun).
 
 **Model** (``vehicle_model``): triangle meshes built from the vehicle file's geometry
 (``Vehicle.aero``), in body axes FRD with the origin at the CG (``Vehicle.mass.cg_m``, the
@@ -110,7 +110,7 @@ def wxyz_to_xyzw(q) -> np.ndarray:
 
 def quat_body_to_enu_xyzw(q_body_to_ned_wxyz) -> np.ndarray:
     """Attitude body -> ENU, scalar last, from the state's body -> NED (scalar first)."""
-    from twing_sim.quaternion import quat_multiply  # noqa: PLC0415
+    from twing_sim.plant.quaternion import quat_multiply  # noqa: PLC0415
 
     return wxyz_to_xyzw(quat_multiply(Q_ENU_FROM_NED, q_body_to_ned_wxyz))
 
@@ -302,8 +302,8 @@ class PropellerThrust:
     def force_body_N(self, velocity_ned_mps, wind_ned_mps, quat_body_to_ned_wxyz,
                      throttle_effective) -> np.ndarray:
         """(steps, 3), (steps, 3), (steps, 4), (steps, n_prop) -> (steps, n_prop, 3)."""
-        from twing_sim.aero_tables import flight_condition  # noqa: PLC0415
-        from twing_sim.quaternion import quat_rotate_inverse  # noqa: PLC0415
+        from twing_sim.database.lookup import flight_condition  # noqa: PLC0415
+        from twing_sim.plant.quaternion import quat_rotate_inverse  # noqa: PLC0415
 
         air = quat_rotate_inverse(quat_body_to_ned_wxyz,
                                   np.asarray(velocity_ned_mps) - np.asarray(wind_ned_mps))

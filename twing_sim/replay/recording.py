@@ -11,7 +11,7 @@ vehicle (``vehicle_index``).
 
 Timeline: ``sim_time``, a duration: the log's ``t_s`` (rerun stores integer nanoseconds).
 
-Entities (world frame ENU, ``RIGHT_HAND_Z_UP``; see :mod:`twing_sim.replay_model` for the
+Entities (world frame ENU, ``RIGHT_HAND_Z_UP``; see :mod:`twing_sim.replay.model` for the
 NED -> ENU conversion and the xyzw quaternion order):
 
 - ``world/vehicle``: Transform3D per step (position ENU of the CG, attitude body -> ENU);
@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twing_sim.replay_model import (
+from twing_sim.replay.model import (
     PropellerThrust,
     euler_zyx_deg,
     ned_to_enu,

@@ -1,7 +1,7 @@
 """The Simulator's compiled step: one ``numba.njit`` kernel that advances all vehicles.
 
 ``_run_kernel`` runs ``n_steps`` steps of every vehicle (the physics is in
-:mod:`twing_sim.simulator`'s docstring). Per step, the wind, servos and engine lags advance
+:mod:`twing_sim.sim.simulator`'s docstring). Per step, the wind, servos and engine lags advance
 for the whole batch, then one RK4 step of all vehicles: four stage evaluations
 (``_stage_loads``: air data per vehicle, one batched database lookup, then per vehicle
 ground contact, rotor momentum, variation and the rigid-body derivative, ``_loads_row``).
@@ -22,7 +22,7 @@ the kernel then returns (step, vehicle, column) with the vehicles' states left a
 previous step. The kernel also returns early, with no error, when a vehicle's pre-drawn
 turbulence normals run out (the caller refills them and calls again).
 
-Log rows go to ``logs`` (preallocated blocks, :mod:`twing_sim.simulator_log`) from row
+Log rows go to ``logs`` (preallocated blocks, :mod:`twing_sim.sim.log`) from row
 ``row0`` on; an empty first log array turns recording off.
 """
 
@@ -35,17 +35,17 @@ import numpy as np
 from numba import types
 from numba.experimental import structref
 
-from twing_sim.actuators import actuator_step
-from twing_sim.aero_tables import (
+from twing_sim.database.lookup import (
     _flight_condition_one,
     _lookup_one,
     lookup_kernel_into,
     lookup_scratch,
 )
-from twing_sim.atmosphere import geopotential_altitude_point, isa_point
-from twing_sim.engine import rotor_momentum_row, throttle_lag_step
-from twing_sim.ground import contact_row
-from twing_sim.rigid_body import (
+from twing_sim.plant.actuators import actuator_step
+from twing_sim.plant.atmosphere import geopotential_altitude_point, isa_point
+from twing_sim.plant.engine import rotor_momentum_row, throttle_lag_step
+from twing_sim.plant.ground import contact_row
+from twing_sim.plant.rigid_body import (
     I_QUAT,
     STATE_SIZE,
     _combine_row,
@@ -55,7 +55,7 @@ from twing_sim.rigid_body import (
     rk4_combine,
     rk4_stage,
 )
-from twing_sim.wind import wind_kernel
+from twing_sim.plant.wind import wind_kernel
 
 __all__ = ["KERNEL_ARGS", "QUANTITIES", "REACH_ACCELERATION_MPS2", "KernelArgs",
            "compiled_entry", "make_kernel_args", "run_kernel_args", "set_kernel_logs"]

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from twing_sim.rigid_body import STATE_SIZE
+from twing_sim.plant.rigid_body import STATE_SIZE
 
 __all__ = ["LOG_KEYS", "MAX_BLOCK_BYTES", "MIN_BLOCK_ROWS", "LogBlocks"]
 

@@ -7,7 +7,7 @@ at rest, ``step(commands)`` / ``run(n, commands)`` advance them and return the `
 
 Per step of ``dt`` s, with the commands held constant (zero-order hold), for every vehicle:
 
-1. wind (steady + 1 - cos gusts + Dryden turbulence, :mod:`twing_sim.wind`) evaluated at the
+1. wind (steady + 1 - cos gusts + Dryden turbulence, :mod:`twing_sim.plant.wind`) evaluated at the
    step's start (t, position, velocity) and held over the step; the turbulence advances one
    row of its pre-drawn normals (stream ``"wind.turbulence"``, one per vehicle);
 2. servos (``actuators.actuator_step``) and engine throttle lag (``engine.throttle_lag_step``)
@@ -20,7 +20,7 @@ Per step of ``dt`` s, with the commands held constant (zero-order hold), for eve
    The quaternion is renormalised after the step.
 
 All of it, for all vehicles and many steps, is one ``numba.njit`` function
-(:mod:`twing_sim.simulator_kernel`) that loops over the vehicles inside; N = 1 takes the same
+(:mod:`twing_sim.sim.kernel`) that loops over the vehicles inside; N = 1 takes the same
 path, so a batch seeded [s0 .. sN-1] equals N single runs seeded s0 .. sN-1 bit for bit.
 ``State.rpm`` is the rpm of the last stage lookup (end of the step); the rotor spin-up
 reaction moment is not applied yet.
@@ -38,7 +38,7 @@ Failure: a non-finite state (or a quaternion norm of 0 or overflowing) at any RK
 reset, 1 = the first), the vehicle and the quantity; the state stays at the last finite step.
 
 Sensors (``sensors=True`` or a ``SensorParams``): after every step the vehicle's sensors
-(:mod:`twing_sim.sensors`; streams ``"sensors.<name>"`` of each vehicle's seed, so a batch
+(:mod:`twing_sim.plant.sensors`; streams ``"sensors.<name>"`` of each vehicle's seed, so a batch
 equals single runs bit for bit) sample the state at the step's end; ``sensors()`` returns the
 held readings. The accelerometer's CG acceleration is the step's mean, (v_end - v_start) / dt:
 exactly the RK4-weighted average of (aero + ground + gravity) / m over the step (what a
@@ -47,7 +47,7 @@ the angular acceleration is (omega_end - omega_start) / dt likewise. The reset r
 initial state as unaccelerated. Baro and GPS altitude use ``origin_altitude_m`` as the home
 altitude (the plant's ISA density does too), GPS latitude/longitude the sensors' default home.
 
-Log: an in-memory flight log (``record=True``, the default, :mod:`twing_sim.simulator_log`):
+Log: an in-memory flight log (``record=True``, the default, :mod:`twing_sim.sim.log`):
 ``log()`` returns a dict of numpy arrays, one row per step (leading axes (steps, N), or
 (steps,) without a batch); ``save_log(path)`` writes it as Parquet.
 
@@ -65,14 +65,15 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from twing_sim.actuators import ActuatorParams
-from twing_sim.aero_tables import PARALLEL_MIN_BATCH, AeroTables
-from twing_sim.engine import EngineParams
-from twing_sim.environment import vehicle_seed_sequences
-from twing_sim.ground import GroundParams
-from twing_sim.rigid_body import I_QUAT, STATE_SIZE, RigidBodyParams, normalize_quaternions
-from twing_sim.sensors import SensorParams, SensorReadings, Sensors
-from twing_sim.simulator_kernel import (
+from twing_sim.database.lookup import PARALLEL_MIN_BATCH, AeroTables
+from twing_sim.plant.actuators import ActuatorParams
+from twing_sim.plant.engine import EngineParams
+from twing_sim.plant.ground import GroundParams
+from twing_sim.plant.random_streams import vehicle_seed_sequences
+from twing_sim.plant.rigid_body import I_QUAT, STATE_SIZE, RigidBodyParams, normalize_quaternions
+from twing_sim.plant.sensors import SensorParams, SensorReadings, Sensors
+from twing_sim.plant.wind import Wind, WindParams
+from twing_sim.sim.kernel import (
     QUANTITIES,
     _run_parallel,
     compiled_entry,
@@ -80,9 +81,8 @@ from twing_sim.simulator_kernel import (
     run_kernel_args,
     set_kernel_logs,
 )
-from twing_sim.simulator_log import LogBlocks
-from twing_sim.simulator_types import Commands, SimulationDiverged, State
-from twing_sim.wind import Wind, WindParams
+from twing_sim.sim.log import LogBlocks
+from twing_sim.sim.state import Commands, SimulationDiverged, State
 
 __all__ = ["Commands", "SimulationDiverged", "Simulator", "State", "compiled_entry"]
 
@@ -164,8 +164,8 @@ class Simulator:
         """From a vehicle name, path or ``Vehicle``; ``database``: an aero database path
         (default: the cached medium-grid database, built if missing). ``options``: see
         ``Simulator`` (wind, record, origin_altitude_m, ground_slip_speed_mps, ...)."""
-        from twing_sim import aero_cache
-        from twing_sim.vehicle import load_vehicle
+        from twing_sim.database import cache as aero_cache
+        from twing_sim.vehicle.model import load_vehicle
 
         vehicle = name_or_vehicle if hasattr(name_or_vehicle, "contact_points") \
             else load_vehicle(name_or_vehicle)
@@ -269,7 +269,7 @@ class Simulator:
 
     def _initial_rpm(self) -> np.ndarray:
         x = self._x
-        from twing_sim.quaternion import quat_to_matrix
+        from twing_sim.plant.quaternion import quat_to_matrix
 
         vb = np.einsum("nji,nj->ni", quat_to_matrix(x[:, 6:10]), x[:, 3:6])
         return self.tables.forces(vb, x[:, 10:13], self._thr, self._defl).rpm
@@ -424,8 +424,8 @@ class Simulator:
         return out
 
     def save_log(self, path):
-        """Write the flight log to ``path`` as Parquet (columns in ``twing_sim.flight_log``)."""
-        from twing_sim.flight_log import save_log  # noqa: PLC0415 (pyarrow only when saving)
+        """Write the flight log to ``path`` as Parquet (columns in ``twing_sim.sim.flight_log``)."""
+        from twing_sim.sim.flight_log import save_log  # noqa: PLC0415 (pyarrow only when saving)
 
         log = self.log()
         if self.single:

@@ -2,8 +2,8 @@
 linearise, then design).
 
 The plant model here is the Simulator's, read from the same parts: the aero database lookup
-(:class:`twing_sim.aero_tables.AeroTables`), the rigid body (:mod:`twing_sim.rigid_body`, with
-the rotors' gyroscopic term) and the ISA density at the altitude. In trim the servos and the
+(:class:`twing_sim.database.lookup.AeroTables`), the rigid body (:mod:`twing_sim.plant.rigid_body`,
+with the rotors' gyroscopic term) and the ISA density at the altitude. In trim the servos and the
 throttle lag are at rest (effective throttle = command, deflection = command) and the vehicle is
 airborne (no ground contact), so ``PlantModel.derivative(x, u, wind)`` is the Simulator's
 state derivative with its actuator states in equilibrium.
@@ -38,11 +38,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from twing_sim.aero_tables import AeroTables
-from twing_sim.atmosphere import isa
-from twing_sim.engine import EngineParams, rotor_momentum
-from twing_sim.quaternion import quat_from_axis_angle, quat_multiply, quat_to_matrix
-from twing_sim.rigid_body import RigidBodyParams, state_derivative
+from twing_sim.database.lookup import AeroTables
+from twing_sim.plant.atmosphere import isa
+from twing_sim.plant.engine import EngineParams, rotor_momentum
+from twing_sim.plant.quaternion import quat_from_axis_angle, quat_multiply, quat_to_matrix
+from twing_sim.plant.rigid_body import RigidBodyParams, state_derivative
 
 __all__ = ["ERROR_STATE_LABELS", "PlantModel", "TrimPoint", "hover_reference_quat",
            "level_reference_quat", "linearize", "trim_hover", "trim_level",

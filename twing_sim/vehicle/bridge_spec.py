@@ -39,14 +39,14 @@ plant's elevons (positive = trailing edge down) make with a negative deflection:
   channel 0 elevon_port, 1 elevon_starboard (scale_deg -25), 2 port_propeller, 3
   starboard_propeller, 4 both rudders (scale_deg 25).
 
-Floor 2 of DESIGN.md (with ``twing_sim.vehicle``): imports only ``twing_sim.config``.
+Vehicle layer (with ``twing_sim.vehicle.model``): imports only ``twing_sim.vehicle.validation``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from twing_sim.config import Table
+from twing_sim.vehicle.validation import Table
 
 __all__ = ["AUTOPILOT_CHANNELS", "BridgeConfig", "OutputMap", "OutputMapping",
            "default_output_map", "read_bridge", "resolve_output_map"]

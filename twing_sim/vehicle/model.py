@@ -1,6 +1,6 @@
 """Vehicle and propeller files: TOML in, frozen, validated SI dataclasses out.
 
-``load_vehicle("twing")`` reads the shipped demonstrator (``twing_sim/data/vehicles/twing.toml``);
+``load_vehicle("twing")`` reads the shipped demonstrator (``twing_sim/vehicle/data/twing.toml``);
 any other argument is a path. ``load_propeller(path)`` reads a stand-alone propeller file: the
 same keys as one ``[[propeller]]`` table of a vehicle file, at top level, without ``position_m``,
 ``axis`` and ``engine``. Every value is validated at load; a bad one raises
@@ -26,15 +26,15 @@ Vehicle file schema (``[x]`` a table, ``[[x]]`` an array of tables, ``?`` option
                    position_m[3] engine axis?[3]  and the blade: either a [propeller.blade]
                    table or the same keys inline: r_R[] c_R[] beta_deg[]  |  geometry_csv
     [sensors]?     [sensors.accelerometer|gyro|magnetometer|barometer|airspeed|gps]? (fields
-                   of the *Config classes of ``twing_sim.vehicle_sensors``, re-exported here;
+                   of the *Config classes of ``twing_sim.vehicle.sensor_spec``, re-exported here;
                    absent keys take the documented defaults)
     [[contact_point]]?  name position_m[3] stiffness_Npm damping_Nspm friction_coefficient
     [bridge]?      [bridge.px4|ardupilot]? airframe? replace? [[...output]] actuator channels[]
                    scale_deg|scale offset_deg|offset  (autopilot output channels -> actuators;
-                   ``twing_sim.vehicle_bridge``)
+                   ``twing_sim.vehicle.bridge_spec``)
 
 ``geometry_csv`` is relative to the TOML file: columns ``r_R,c_R,beta_deg`` (header line),
-``#`` comment lines allowed (the UIUC layout). In ``twing_sim/data/vehicles`` a TOML file with a
+``#`` comment lines allowed (the UIUC layout). In ``twing_sim/vehicle/data`` a TOML file with a
 top-level ``diameter_m`` is a propeller file, any other a vehicle file.
 
 Hashes: ``Vehicle.hash`` is the sha256 of canonical JSON (sorted keys, floats by ``repr`` after
@@ -45,9 +45,9 @@ change it; any value or component name does (component names
 key the aero database). ``Vehicle.aero_hash`` covers ``aero`` only (geometry, propellers,
 engine curves, CG, control limits): what an aero database depends on.
 
-Floor 2 of DESIGN.md: imports only ``aero.geometry`` from the project (and the stdlib-only
-validation helpers of ``twing_sim.config`` and the sensor and autopilot-output configuration of
-``twing_sim.vehicle_sensors`` and ``twing_sim.vehicle_bridge``, floor 2 too).
+Vehicle layer: imports only ``aero.geometry`` from the project (and the stdlib-only
+validation helpers of ``twing_sim.vehicle.validation`` and the sensor and autopilot-output
+configuration of ``twing_sim.vehicle.sensor_spec`` and ``twing_sim.vehicle.bridge_spec``).
 """
 
 from __future__ import annotations
@@ -73,15 +73,8 @@ from aero.geometry import (
     Rotation,
     SurfaceKind,
 )
-from twing_sim.config import (
-    ConfigError,
-    Table,
-    content_hash,
-    load_toml,
-    read_csv_columns,
-)
-from twing_sim.vehicle_bridge import BridgeConfig, read_bridge
-from twing_sim.vehicle_sensors import (
+from twing_sim.vehicle.bridge_spec import BridgeConfig, read_bridge
+from twing_sim.vehicle.sensor_spec import (
     AccelerometerConfig,
     AirspeedConfig,
     BarometerConfig,
@@ -90,6 +83,13 @@ from twing_sim.vehicle_sensors import (
     MagnetometerConfig,
     SensorConfig,
     read_sensors,
+)
+from twing_sim.vehicle.validation import (
+    ConfigError,
+    Table,
+    content_hash,
+    load_toml,
+    read_csv_columns,
 )
 
 __all__ = [
@@ -185,7 +185,7 @@ class Vehicle:
 
 # --------------------------------------------------------------------------- resolving files
 def _data_dir():
-    return resources.files("twing_sim").joinpath("data", "vehicles")
+    return resources.files("twing_sim.vehicle").joinpath("data")
 
 
 def _shipped(kind: str) -> tuple[str, ...]:
@@ -203,12 +203,12 @@ def _shipped(kind: str) -> tuple[str, ...]:
 
 
 def shipped_vehicles() -> tuple[str, ...]:
-    """Names of the vehicle files shipped in ``twing_sim/data/vehicles``."""
+    """Names of the vehicle files shipped in ``twing_sim/vehicle/data``."""
     return _shipped("vehicle")
 
 
 def shipped_propellers() -> tuple[str, ...]:
-    """Names of the stand-alone propeller files shipped in ``twing_sim/data/vehicles``."""
+    """Names of the stand-alone propeller files shipped in ``twing_sim/vehicle/data``."""
     return _shipped("propeller")
 
 

@@ -5,15 +5,15 @@ One frozen dataclass per sensor (noise, bias, rate and latency; SI units, keys c
 autopilot), so a vehicle file gives only the keys it overrides and an absent ``[sensors]`` table
 is all defaults; the content hash sees the values, not whether the file spelled them.
 
-Part of floor 2 of DESIGN.md with ``twing_sim.vehicle`` (which re-exports these names): imports
-only the stdlib-only validation helpers of ``twing_sim.config`` from the project.
+Vehicle layer, with ``twing_sim.vehicle.model`` (which re-exports these names): imports
+only the stdlib-only validation helpers of ``twing_sim.vehicle.validation`` from the project.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from twing_sim.config import Table, read_dataclass
+from twing_sim.vehicle.validation import Table, read_dataclass
 
 __all__ = [
     "AccelerometerConfig", "AirspeedConfig", "BarometerConfig", "GpsConfig", "GyroConfig",

@@ -1,5 +1,5 @@
 """``twing-sim aero plot``: Figs. 26-28 of the (cached) test database, and the spanwise-load
-sheet of ``--condition`` (aero/plotting_span.py)."""
+sheet of ``--condition`` (aero/plotting/span.py)."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from aero.cases import CaseSettings, FlightCondition, solve_condition
-from aero.plotting_span import spanwise_loads
-from twing_sim import aero_cache
+from aero.plotting.span import spanwise_loads
 from twing_sim.cli import main
-from twing_sim.vehicle import load_vehicle
+from twing_sim.database import cache as aero_cache
+from twing_sim.vehicle.model import load_vehicle
 
 
 def test_aero_plot_writes_figs_26_to_28(tmp_path, capsys):

@@ -1,5 +1,5 @@
-"""aero/plotting.py and ``twing-sim aero prop --plot DIR``: the paper's Figs. 5, 6, 8, 9 are
-written as valid PNG files, atomically (no temporary files left), and the module is cheap to
+"""aero/plotting/propeller.py and ``twing-sim aero prop --plot DIR``: the paper's Figs. 5, 6, 8, 9
+are written as valid PNG files, atomically (no temporary files left), and the module is cheap to
 import (matplotlib only when a figure is drawn)."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import pytest
 
 from twing_sim.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FIGURES = ("fig05_thrust_difference_port_propeller.png",
            "fig05_thrust_difference_starboard_propeller.png",
@@ -33,7 +33,7 @@ def cruise_sideslip():
     """The starboard propeller in the paper's Figs. 5-6 condition: 120 ft/s, 12 deg sideslip,
     solved with the element loads."""
     from aero.propeller import discretise, flight_condition_velocity, solve
-    from twing_sim.vehicle import load_vehicle
+    from twing_sim.vehicle.model import load_vehicle
 
     v = load_vehicle("twing")
     prop = v.aero.propellers[1]
@@ -56,7 +56,7 @@ def test_plot_option_writes_the_figures(tmp_path, capsys):
 
 
 def test_plot_option_for_a_stand_alone_propeller_without_distance(tmp_path, capsys):
-    apc = ROOT / "twing_sim" / "data" / "vehicles" / "apce_17x12.toml"
+    apc = ROOT / "twing_sim" / "vehicle" / "data" / "apce_17x12.toml"
     code = main(["aero", "prop", "--prop", str(apc), "--rpm", "4000", "--airspeed", "5",
                  "--alpha", "30", "--plot", str(tmp_path)])
     _out, err = capsys.readouterr()
@@ -70,7 +70,7 @@ def test_plot_option_for_a_stand_alone_propeller_without_distance(tmp_path, caps
 
 
 def test_plot_functions_directly(tmp_path, cruise_sideslip):
-    from aero import plotting
+    from aero.plotting import propeller as plotting
     from aero.propeller import slipstream_at
 
     sol = cruise_sideslip
@@ -87,7 +87,7 @@ def test_plot_functions_directly(tmp_path, cruise_sideslip):
 def test_axial_reference_removes_the_inplane_flow(cruise_sideslip):
     """Fig. 5's reference is axisymmetric and equals the classical annulus solution; the
     azimuthal solution loads the top of the starboard disc in sideslip (paper Sec. II)."""
-    from aero import plotting
+    from aero.plotting import propeller as plotting
     from aero.propeller import solve_axial
 
     sol = cruise_sideslip
@@ -103,7 +103,7 @@ def test_axial_reference_removes_the_inplane_flow(cruise_sideslip):
 
 def test_disc_view_orientation():
     """Looking forward along +X with the top (-Z) up: starboard (+Y) on the viewer's right."""
-    from aero.plotting import _view_axes
+    from aero.plotting.propeller import _view_axes
     from aero.propeller import propeller_frame
 
     right, up, xlabel, ylabel = _view_axes(propeller_frame((1.0, 0.0, 0.0)))
@@ -112,7 +112,7 @@ def test_disc_view_orientation():
 
 
 def test_plots_need_element_loads(tmp_path, cruise_sideslip):
-    from aero import plotting
+    from aero.plotting import propeller as plotting
     from aero.propeller import solve
 
     sol = solve(cruise_sideslip.model, np.zeros(3), rpm=3000.0)
@@ -122,7 +122,7 @@ def test_plots_need_element_loads(tmp_path, cruise_sideslip):
 
 
 def test_import_is_cheap():
-    code = ("import sys, aero.plotting; "
+    code = ("import sys, aero.plotting.propeller; "
             "assert 'matplotlib' not in sys.modules, 'matplotlib imported eagerly'")
     res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, timeout=120)

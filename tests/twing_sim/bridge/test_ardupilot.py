@@ -14,10 +14,10 @@ import threading
 import numpy as np
 import pytest
 
-from twing_sim import aero_cache
 from twing_sim.bridge.ardupilot import MAGIC_16, MAGIC_32, ArduPilotBridge
 from twing_sim.bridge.lockstep import Lockstep
-from twing_sim.simulator import Simulator
+from twing_sim.database import cache as aero_cache
+from twing_sim.sim.simulator import Simulator
 
 G0 = 9.80665
 

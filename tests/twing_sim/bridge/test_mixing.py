@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from twing_sim.bridge.mixing import OutputMixer
-from twing_sim.vehicle import VehicleFileError, load_vehicle
-from twing_sim.vehicle_bridge import default_output_map
+from twing_sim.vehicle.bridge_spec import default_output_map
+from twing_sim.vehicle.model import VehicleFileError, load_vehicle
 
-TWING = Path(__file__).resolve().parents[1] / "twing_sim" / "data" / "vehicles"
+TWING = Path(__file__).resolve().parents[3] / "twing_sim" / "vehicle" / "data"
 
 
 def _mixer(v, autopilot, airframe=None):

@@ -13,10 +13,9 @@ import time
 
 import numpy as np
 import pytest
-from px4_peer import Px4Peer
 from pymavlink.dialects.v20 import common as mavlink2
 
-from twing_sim import aero_cache
+from tests.twing_sim.bridge.px4_peer import Px4Peer
 from twing_sim.bridge.lockstep import Lockstep
 from twing_sim.bridge.px4 import (
     AIRPLANE_TO_HOVER,
@@ -25,8 +24,9 @@ from twing_sim.bridge.px4 import (
     hover_attitude,
     to_hover_frame,
 )
-from twing_sim.quaternion import quat_to_matrix
-from twing_sim.simulator import Simulator
+from twing_sim.database import cache as aero_cache
+from twing_sim.plant.quaternion import quat_to_matrix
+from twing_sim.sim.simulator import Simulator
 
 G0 = 9.80665
 HOME_ALT_M = 488.0  # PX4 SITL's default home altitude
@@ -200,7 +200,7 @@ def test_same_seed_and_actuators_give_a_bit_identical_log(database):
 
 
 def test_disconnect_and_reconnect_resume_the_flight(database, tmp_path):
-    from twing_sim.flight_log import load_log
+    from twing_sim.sim.flight_log import load_log
 
     with running(database, freewheel=False) as (core, bridge):
         peer = Px4Peer(bridge.port)

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import pytest
 
-from twing_sim import aero_cache
 from twing_sim.cli import main
-from twing_sim.flight_log import load_log
+from twing_sim.database import cache as aero_cache
+from twing_sim.sim.flight_log import load_log
 
 
 def test_sitl_ardupilot_writes_the_log_on_ctrl_c(tmp_path):
@@ -56,7 +56,7 @@ def test_sitl_ardupilot_writes_the_log_on_ctrl_c(tmp_path):
     assert doc["link"]["messages_in"] == 10
     data, meta = load_log(log)
     assert data["t_s"].shape == (10, 1) and meta["autopilot"] == "ardupilot"
-    from twing_sim.replay import read_rrd  # the live recording, read back with rerun
+    from twing_sim.replay.recording import read_rrd  # the live recording, read back with rerun
 
     assert doc["rerun"] == str(tmp_path / "flight.rrd")
     assert len(read_rrd(doc["rerun"])["plots/rpm"]["sim_time"]) == 10
@@ -74,7 +74,7 @@ def test_sitl_rejects_px4_options_for_ardupilot(capsys):
 def test_lockstep_throughput_target():
     """Issue 7: >= 2,000 lockstep steps/s against a peer that replies at once (the benchmark's
     peer process over TCP)."""
-    bench = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_bridge.py"
+    bench = Path(__file__).resolve().parents[3] / "benchmarks" / "bench_bridge.py"
     out = subprocess.run([sys.executable, str(bench), "--seconds", "1"], capture_output=True,
                          text=True, timeout=600, check=True,
                          env={**os.environ, "NUMBA_NUM_THREADS": "1"}).stdout

@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from twing_sim.cli import build_parser, join_negative_values, main
-from twing_sim.cli_aero import broadcast_lists, to_json_value, wing_midchord_distance
+from twing_sim.cli.aero import broadcast_lists, to_json_value, wing_midchord_distance
 
-ROOT = Path(__file__).resolve().parents[1]
-APC = ROOT / "twing_sim" / "data" / "vehicles" / "apce_17x12.toml"
+ROOT = Path(__file__).resolve().parents[3]
+APC = ROOT / "twing_sim" / "vehicle" / "data" / "apce_17x12.toml"
 HOVER = ["aero", "prop", "--vehicle", "twing", "--airspeed", "6.096", "--alpha", "90"]
 #: The paper's hover point (DESIGN.md reference figures): thrust = half of 29.48 kg weight.
 HALF_WEIGHT_N = 0.5 * 29.48 * 9.80665
@@ -166,7 +166,7 @@ def test_negative_lists_are_option_values():
 def test_lists_broadcast_and_inconsistent_lengths_fail():
     n, out = broadcast_lists({"a": (1.0, 2.0, 3.0), "b": (5.0,), "c": None})
     assert n == 3 and out["b"].tolist() == [5.0, 5.0, 5.0] and out["c"] is None
-    from twing_sim.cli import CliError
+    from twing_sim.cli.common import CliError
 
     with pytest.raises(CliError, match="inconsistent list lengths"):
         broadcast_lists({"--airspeed": (1.0, 2.0), "--alpha": (1.0, 2.0, 3.0)})
@@ -215,7 +215,7 @@ def test_readable_table_has_names_and_units(capsys):
     (["--vehicle", "twing", "--alpha", "120", "--rpm", "3000"], "-90..90"),
     (["--vehicle", "twing", "--throttle", "1.5"], "0..1"),
     (["--vehicle", "twing", "--rpm", "fast"], "--rpm"),
-    (["--prop", str(ROOT / "twing_sim" / "data" / "vehicles" / "twing.toml"), "--rpm", "1"],
+    (["--prop", str(ROOT / "twing_sim" / "vehicle" / "data" / "twing.toml"), "--rpm", "1"],
      "vehicle file"),
     (["--vehicle", "twing", "--prop", str(APC), "--rpm", "3000"], "not allowed with"),
 ])
@@ -246,7 +246,7 @@ def test_json_value_cleaning():
 
 
 def test_wing_midchord_distance_of_the_demonstrator():
-    from twing_sim.vehicle import load_vehicle
+    from twing_sim.vehicle.model import load_vehicle
 
     v = load_vehicle("twing")
     for prop in v.aero.propellers:

@@ -53,7 +53,7 @@ def hover(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def twing_surfaces():
-    from twing_sim.vehicle import load_vehicle
+    from twing_sim.vehicle.model import load_vehicle
 
     return load_vehicle("twing").surface_names
 
@@ -170,8 +170,8 @@ def test_mesh_with_a_solved_slipstream_moves_the_edges():
 def test_panel_corners_reproduce_the_rings():
     from aero.cases import reference_edges
     from aero.mesh import build_mesh
-    from aero.plotting_panel import panel_corners
-    from twing_sim.vehicle import load_vehicle
+    from aero.plotting.panel import panel_corners
+    from twing_sim.vehicle.model import load_vehicle
 
     geometry = load_vehicle("twing").aero
     mesh = build_mesh(geometry, "coarse", reference_edges(geometry))

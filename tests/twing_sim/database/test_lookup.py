@@ -1,4 +1,4 @@
-"""Tests of twing_sim.aero_tables against synthetic databases written in the file schema.
+"""Tests of twing_sim.database.lookup against synthetic databases written in the file schema.
 
 ``write_synthetic_db`` writes a file exactly as docs/database_schema.md describes, with
 analytic contents (``LinearField``: every stored quantity multilinear in (V, alpha, beta,
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from twing_sim.aero_tables import (
+from twing_sim.database.lookup import (
     PARALLEL_MIN_BATCH,
     RATE_CASES,
     AeroTables,
@@ -528,7 +528,7 @@ def test_kernel_callable_from_njit(lin):
 def test_reads_the_builders_test_database():
     """Integration: the builder's cached test database (aero/database.py) loads, and the lookup
     at its grid nodes returns the stored viscous loads and rpm."""
-    aero_cache = pytest.importorskip("twing_sim.aero_cache")
+    aero_cache = pytest.importorskip("twing_sim.database.cache")
     path = aero_cache.test_database()
     tab = AeroTables.load(path)
     with xr.open_dataset(path, engine="h5netcdf") as ds:
@@ -550,7 +550,7 @@ def test_reads_the_builders_test_database():
 
 @pytest.mark.parametrize("n_nodes", [2, 3, 13, 48, 49, 120])  # counted up to 48, bisected above
 def test_locate_matches_searchsorted(n_nodes):
-    from twing_sim.aero_tables import _locate
+    from twing_sim.database.lookup import _locate
 
     rng = np.random.default_rng(n_nodes)
     axis = np.sort(rng.uniform(-2.0, 2.0, n_nodes))

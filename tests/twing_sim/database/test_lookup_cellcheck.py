@@ -1,8 +1,8 @@
 """The lookup against fresh panel-method solutions, at grid nodes and at cell centres (issue 4,
-"Must show"): twing_sim.aero_tables over a database built by aero.database, against
+"Must show"): twing_sim.database.lookup over a database built by aero.database, against
 aero.cases.solve_condition run afresh at the same conditions.
 
-Database: the shipped ``cellcheck`` envelope (twing_sim/data/envelopes/cellcheck.toml) on the
+Database: the shipped ``cellcheck`` envelope (twing_sim/database/envelopes/cellcheck.toml) on the
 coarse grid, built once into the cache (189 conditions, ~10-25 s on 2 cores): small cells around
 hover in a crosswind (V 2..6 m/s, alpha 70..90 deg) and around cruise (V 22..26 m/s, alpha
 6..10 deg), three nodes per axis. Its throttle axes keep the propeller rpm between the corners
@@ -46,9 +46,9 @@ import pytest
 from aero.cases import CaseSettings, FlightCondition, solve_condition
 from aero.database import open_database
 from aero.propeller import discretise
-from twing_sim import aero_cache
-from twing_sim.aero_tables import RATE_CASES, AeroTables, velocity_from_flight_condition
-from twing_sim.vehicle import load_vehicle
+from twing_sim.database import cache as aero_cache
+from twing_sim.database.lookup import RATE_CASES, AeroTables, velocity_from_flight_condition
+from twing_sim.vehicle.model import load_vehicle
 
 DEFLECTION_DEG = 10.0  # the envelope's tabulated deflection (the travel, 25 deg, is the other)
 FAMILIES = ("base", "rates", "controls")

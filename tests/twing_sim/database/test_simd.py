@@ -1,5 +1,5 @@
-"""twing_sim.simd.weighted_rows8 against the plain scalar loop it replaces, and the padded row
-layout of the aero tables that its 8-channel reads rely on."""
+"""twing_sim.database.simd.weighted_rows8 against the plain scalar loop it replaces, and the padded
+row layout of the aero tables that its 8-channel reads rely on."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numba as nb
 import numpy as np
 import pytest
 
-from twing_sim.simd import CORNERS, WIDTH, weighted_rows8
+from twing_sim.database.simd import CORNERS, WIDTH, weighted_rows8
 
 
 @nb.njit
@@ -59,9 +59,8 @@ def test_rejects_wrong_array_kinds():
 
 
 def test_aero_tables_rows_padded_and_line_aligned(tmp_path):
-    import test_aero_tables as gen
-
-    from twing_sim.aero_tables import AeroTables
+    from tests.twing_sim.database import test_lookup as gen
+    from twing_sim.database.lookup import AeroTables
 
     path = gen.write_synthetic_db(tmp_path / "t.nc", gen.LinearField())
     tab = AeroTables.load(path)

@@ -16,7 +16,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import twing_sim
-from twing_sim import aero_cache
+from twing_sim.database import cache as aero_cache
 from twing_sim.envs.vector import TwingVectorEnv
 
 IDS = ("twing_sim/Hover-v0", "twing_sim/Transition-v0")
@@ -62,7 +62,7 @@ def test_registered_on_import_and_light():
     spec = gym.spec("twing_sim/Hover-v0")
     assert isinstance(spec.entry_point, str) and isinstance(spec.vector_entry_point, str)
     code = ("import sys, twing_sim; assert 'numba' not in sys.modules; "
-            "assert 'twing_sim.simulator' not in sys.modules; import gymnasium; "
+            "assert 'twing_sim.sim.simulator' not in sys.modules; import gymnasium; "
             "assert 'twing_sim/Transition-v0' in gymnasium.registry")
     subprocess.run([sys.executable, "-c", code], check=True)
 
@@ -228,7 +228,7 @@ def test_render_rgb_array(db):
 
 
 def test_record_path_writes_the_flight_log(db, tmp_path):
-    from twing_sim.flight_log import load_log
+    from twing_sim.sim.flight_log import load_log
 
     path = tmp_path / "episode.parquet"
     env = gym.make("twing_sim/Hover-v0", database=db, record_path=path, episode_length_s=0.2)
@@ -258,7 +258,7 @@ def test_mass_randomisation_changes_the_physics(db):
 @pytest.mark.slow
 def test_short_training_improves_return(db):
     pytest.importorskip("stable_baselines3")
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "examples"))
     from train_hover import train_and_evaluate
 
     # 250k env steps at 50 Hz (frame_skip 5): a full run went 99 -> 401 by 200k (README)

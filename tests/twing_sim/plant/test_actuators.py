@@ -1,4 +1,4 @@
-"""Control-surface servos (twing_sim.actuators): first-order bandwidth, rate and position
+"""Control-surface servos (twing_sim.plant.actuators): first-order bandwidth, rate and position
 limits, faults.
 
 References: first-order lag with pole a = 2π f_b: step response x(t) = c + (x0 - c) e^(-a t)
@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from twing_sim import actuators as A
-from twing_sim.vehicle import load_vehicle
+from twing_sim.plant import actuators as A
+from twing_sim.vehicle.model import load_vehicle
 
 
 @pytest.fixture(scope="module")

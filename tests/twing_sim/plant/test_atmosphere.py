@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twing_sim.atmosphere import AtmosphereParams, geopotential_altitude, isa
+from twing_sim.plant.atmosphere import AtmosphereParams, geopotential_altitude, isa
 
 
 def test_sea_level():

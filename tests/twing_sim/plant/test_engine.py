@@ -1,4 +1,4 @@
-"""Engine model (twing_sim.engine): throttle lag and power available.
+"""Engine model (twing_sim.plant.engine): throttle lag and power available.
 
 References: a first-order lag x' = (c - x) / tau from x0 has x(t) = c + (x0 - c) e^(-t/tau),
 63.2 % (1 - 1/e) of a step at t = tau, whatever the step size; power available is the vehicle
@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from twing_sim import engine as E
-from twing_sim.vehicle import load_vehicle
+from twing_sim.plant import engine as E
+from twing_sim.vehicle.model import load_vehicle
 
 
 @pytest.fixture(scope="module")

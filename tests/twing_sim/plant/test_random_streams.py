@@ -1,20 +1,11 @@
-"""The environment's random streams (DESIGN.md seeds) and its lazy re-exports."""
+"""The plant's random streams (DESIGN.md seeds)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-import twing_sim.environment as env
-from twing_sim.environment import NormalBlocks, stream_generator, vehicle_seed_sequences
-
-
-def test_lazy_reexports():
-    assert env.isa(0.0).pressure_Pa == 101325.0
-    for name in ("Wind", "WindParams", "Gust", "GroundParams", "ground_contact", "Isa"):
-        assert getattr(env, name).__name__ == name
-    with pytest.raises(AttributeError):
-        env.no_such_thing  # noqa: B018
+from twing_sim.plant.random_streams import NormalBlocks, stream_generator, vehicle_seed_sequences
 
 
 def test_seed_sequences():

@@ -1,4 +1,4 @@
-"""6-DOF rigid body (twing_sim.rigid_body) and quaternion helpers against closed forms.
+"""6-DOF rigid body (twing_sim.plant.rigid_body) and quaternion helpers against closed forms.
 
 Analytic references, all written out here:
 * free fall / ballistic arc: x(t) = x0 + v0 t + (R F / m + g) t^2 / 2; RK4 integrates
@@ -18,10 +18,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twing_sim import engine as E
-from twing_sim import quaternion as Q
-from twing_sim import rigid_body as rb
-from twing_sim.vehicle import load_vehicle
+from twing_sim.plant import engine as E
+from twing_sim.plant import quaternion as Q
+from twing_sim.plant import rigid_body as rb
+from twing_sim.vehicle.model import load_vehicle
 
 G0 = 9.80665
 INERTIA = np.array([[1.0, 0.05, -0.02], [0.05, 2.0, 0.03], [-0.02, 0.03, 3.0]])

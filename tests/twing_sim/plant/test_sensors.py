@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from twing_sim.atmosphere import G0_MPS2, isa
-from twing_sim.sensors import SENSOR_NAMES, SensorParams, Sensors, magnetic_field_ned
-from twing_sim.vehicle import SensorConfig, load_vehicle
+from twing_sim.plant.atmosphere import G0_MPS2, isa
+from twing_sim.plant.sensors import SENSOR_NAMES, SensorParams, Sensors, magnetic_field_ned
+from twing_sim.vehicle.model import SensorConfig, load_vehicle
 
 UPRIGHT = np.array([math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0])  # body X up
 POS = np.array([0.0, 0.0, -0.6])

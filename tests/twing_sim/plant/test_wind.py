@@ -10,7 +10,7 @@ import pytest
 from scipy.linalg import expm
 from scipy.signal import welch
 
-from twing_sim.wind import W20_MPS, Gust, Wind, WindParams, _second_order, dryden_scales
+from twing_sim.plant.wind import W20_MPS, Gust, Wind, WindParams, _second_order, dryden_scales
 
 FT = 0.3048
 
@@ -116,7 +116,7 @@ def _discrete_psd(component: str, f: np.ndarray, k: float, sigma: float, dt: flo
 
 
 def test_discrete_psd_is_aliased_dryden():
-    from twing_sim.wind import dryden_psd
+    from twing_sim.plant.wind import dryden_psd
     dt, v, length, sigma = 0.02, 30.0, 10.0, 1.5
     f = np.array([0.1, 1.0, 5.0, 12.0, 24.0])
     m = np.arange(-20000, 20001)[:, None]

@@ -1,4 +1,4 @@
-"""rerun replay (twing_sim.replay, replay_model, cli_replay): round trips through .rrd files
+"""rerun replay (twing_sim.replay, twing_sim.cli.replay): round trips through .rrd files
 read back with rerun's own reader (rerun.chunk.RrdReader), the 3-D model against the
 vehicle file, the frame conversions against scipy's rotations, aborted runs, the CLI."""
 
@@ -15,10 +15,8 @@ import pytest
 import xarray as xr
 from scipy.spatial.transform import Rotation
 
-from twing_sim import aero_cache
-from twing_sim.flight_log import load_log
-from twing_sim.replay import LiveRecorder, log_to_rrd, read_rrd, vehicle_log
-from twing_sim.replay_model import (
+from twing_sim.database import cache as aero_cache
+from twing_sim.replay.model import (
     PropellerThrust,
     euler_zyx_deg,
     ned_to_enu,
@@ -26,8 +24,10 @@ from twing_sim.replay_model import (
     rotate_axis_angle,
     vehicle_model,
 )
-from twing_sim.simulator import Commands, SimulationDiverged, Simulator
-from twing_sim.vehicle import load_vehicle
+from twing_sim.replay.recording import LiveRecorder, log_to_rrd, read_rrd, vehicle_log
+from twing_sim.sim.flight_log import load_log
+from twing_sim.sim.simulator import Commands, SimulationDiverged, Simulator
+from twing_sim.vehicle.model import load_vehicle
 
 STEPS = 300  # 1.2 s at dt = 4 ms
 PLOTS = ("position_ned_m", "velocity_ned_mps", "attitude/quat_body_to_ned_wxyz",
@@ -259,17 +259,18 @@ def test_cli_replay_save(flight, db, tmp_path, capsys):
 
 
 def test_rerun_is_imported_by_replay_only():
-    code = ("import sys, twing_sim, twing_sim.simulator, twing_sim.cli, twing_sim.replay; "
+    code = ("import sys, twing_sim, twing_sim.sim.simulator, twing_sim.cli, "
+            "twing_sim.replay.recording; "
             "print('rerun' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "False"  # lazily, only when replaying
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[3]
     importers = {p.relative_to(root).as_posix()
                  for d in ("twing_sim", "aero", "controllers", "scenarios")
                  for p in (root / d).rglob("*.py")
                  if "import rerun" in p.read_text() or "from rerun" in p.read_text()}
-    assert importers == {"twing_sim/replay.py"}
+    assert importers == {"twing_sim/replay/recording.py"}
 
 
 def test_simulator_log_start_is_the_tail(db):
@@ -290,7 +291,7 @@ def test_multilinear4_equals_scipy():
     (method "linear") on random non-uniform axes, a singleton axis included."""
     from scipy.interpolate import RegularGridInterpolator
 
-    from twing_sim.replay_model import multilinear4
+    from twing_sim.replay.model import multilinear4
 
     rng = np.random.default_rng(0)
     axes = [np.sort(rng.uniform(size=n)) for n in (5, 4, 3, 6)]

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twing_sim import Commands, Simulator, aero_cache
-from twing_sim.flight_log import load_log, save_log
+from twing_sim import Commands, Simulator
+from twing_sim.database import cache as aero_cache
+from twing_sim.sim.flight_log import load_log, save_log
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +61,7 @@ def test_single_vehicle_log_and_foreign_file(tmp_path):
 
 def test_save_log_creates_the_folder(tmp_path):
     """``make demo`` writes ``out/hover-crosswind.parquet`` on a fresh clone: no ``out/``."""
-    from twing_sim.flight_log import load_log, save_log
+    from twing_sim.sim.flight_log import load_log, save_log
 
     log = {"t_s": np.arange(3.0).reshape(3, 1), "state": np.zeros((3, 1, 13))}
     path = save_log(log, tmp_path / "new" / "deeper" / "f.parquet")

@@ -10,9 +10,9 @@ import numba
 import numpy as np
 import pytest
 
-from twing_sim import aero_cache
-from twing_sim.simulator import Commands, SimulationDiverged, Simulator, State
-from twing_sim.wind import Gust, WindParams
+from twing_sim.database import cache as aero_cache
+from twing_sim.plant.wind import Gust, WindParams
+from twing_sim.sim.simulator import Commands, SimulationDiverged, Simulator, State
 
 
 @pytest.fixture(scope="module")

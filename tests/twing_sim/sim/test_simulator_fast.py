@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twing_sim import aero_cache
-from twing_sim.rigid_body import RigidBodyParams
-from twing_sim.simulator import Commands, Simulator
-from twing_sim.wind import WindParams
+from twing_sim.database import cache as aero_cache
+from twing_sim.plant.rigid_body import RigidBodyParams
+from twing_sim.plant.wind import WindParams
+from twing_sim.sim.simulator import Commands, Simulator
 
 HOVER_QUAT = np.array([np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0])  # body X up
 

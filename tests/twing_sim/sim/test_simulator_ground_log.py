@@ -9,8 +9,8 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from twing_sim import aero_cache
-from twing_sim.simulator import Commands, SimulationDiverged, Simulator, State
+from twing_sim.database import cache as aero_cache
+from twing_sim.sim.simulator import Commands, SimulationDiverged, Simulator, State
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def test_stands_still_at_4ms_for_60s_then_lifts_off(database):
     assert np.sqrt(np.mean(settled[:, 3:6] ** 2)) < 1e-5  # no jitter (m/s)
     assert np.abs(settled[:, 10:13]).max() < 1e-5  # rad/s
     assert np.linalg.norm(x[-1, 0:3] - s0.position_ned_m) < 2e-3
-    # What creep there is, is the regularised Coulomb law of twing_sim.ground in steady
+    # What creep there is, is the regularised Coulomb law of twing_sim.plant.ground in steady
     # sliding: the idle aero side load F_h on mu N tanh(v / v_s), so v = v_s atanh(F_h/(mu N)).
     r = _rotation(x[-1, 6:10])
     f_ned = r @ log["aero_force_body_N"][-1]

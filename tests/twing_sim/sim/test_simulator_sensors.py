@@ -9,10 +9,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from twing_sim import aero_cache
-from twing_sim import vehicle_sensors as vs
-from twing_sim.sensors import SensorParams
-from twing_sim.simulator import Commands, Simulator, State
+from twing_sim.database import cache as aero_cache
+from twing_sim.plant.sensors import SensorParams
+from twing_sim.sim.simulator import Commands, Simulator, State
+from twing_sim.vehicle import sensor_spec as vs
 
 G0 = 9.80665  # standard gravity, m/s^2 (ISO 80000-3)
 

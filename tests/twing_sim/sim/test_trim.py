@@ -1,7 +1,7 @@
-"""Trim and linearisation (twing_sim.trim) on the test database.
+"""Trim and linearisation (twing_sim.sim.trim) on the test database.
 
 References: the still-air hover throttle 0.583 is the propeller issue's power-matched value
-for half the weight per engine in still air (tests/test_propeller.py, the blade designed to the
+for half the weight per engine in still air (tests/aero/test_propeller.py, the blade designed to the
 paper's hover point); a crosswind on the belly must be balanced by leaning into it (force
 balance: T sin(tilt) = drag); the attitude kinematics rows of A are exact (d position / dt =
 velocity, d phi / dt = body rate at zero trim rate), so they test the linearisation's
@@ -16,10 +16,10 @@ import math
 import numpy as np
 import pytest
 
-from twing_sim import aero_cache
-from twing_sim.aero_tables import AeroTables
 from twing_sim.cli import main
-from twing_sim.trim import (
+from twing_sim.database import cache as aero_cache
+from twing_sim.database.lookup import AeroTables
+from twing_sim.sim.trim import (
     ERROR_STATE_LABELS,
     PlantModel,
     compose_state,
@@ -28,7 +28,7 @@ from twing_sim.trim import (
     trim_hover,
     trim_level,
 )
-from twing_sim.vehicle import load_vehicle
+from twing_sim.vehicle.model import load_vehicle
 
 STILL_AIR_HOVER_THROTTLE = 0.583  # propeller issue: half the weight per engine, still air
 

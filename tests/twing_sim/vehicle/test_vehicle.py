@@ -14,8 +14,7 @@ import numpy as np
 import pytest
 
 from aero.geometry import KNOWN_SECTIONS, Propeller, Rotation, SurfaceKind
-from twing_sim.config import content_hash
-from twing_sim.vehicle import (
+from twing_sim.vehicle.model import (
     SensorConfig,
     Vehicle,
     VehicleFileError,
@@ -24,8 +23,9 @@ from twing_sim.vehicle import (
     shipped_propellers,
     shipped_vehicles,
 )
+from twing_sim.vehicle.validation import content_hash
 
-PKG_DIR = Path(__file__).resolve().parents[1] / "twing_sim" / "data" / "vehicles"
+PKG_DIR = Path(__file__).resolve().parents[3] / "twing_sim" / "vehicle" / "data"
 DATA = Path(__file__).resolve().parent / "data"
 FT = 0.3048
 
