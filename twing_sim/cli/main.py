@@ -421,9 +421,3 @@ def main(argv: Sequence[str] | None = None) -> int:
                "(set TWING_SIM_TRACEBACK=1 for the traceback)")
         return EXIT_INTERNAL
 
-
-if __name__ == "__main__":  # pragma: no cover
-    # ``python -m twing_sim.cli``: run the imported module so that handlers' CliError is ours
-    from twing_sim.cli import main as _main
-
-    sys.exit(_main())
