@@ -90,6 +90,6 @@ def test_bad_tables_name_the_key(tmp_path, table, key):
 
 
 def test_defaults_need_the_twing_names():
-    v = load_vehicle(Path(__file__).parent / "data" / "vehicle_wing_only.toml")
+    v = load_vehicle(Path(__file__).resolve().parents[2] / "data" / "vehicle_wing_only.toml")
     with pytest.raises(ValueError, match="replace = true"):
         OutputMixer.for_vehicle(v, "px4")

@@ -26,7 +26,7 @@ from twing_sim.vehicle.model import (
 from twing_sim.vehicle.validation import content_hash
 
 PKG_DIR = Path(__file__).resolve().parents[3] / "twing_sim" / "vehicle" / "data"
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parents[2] / "data"  # tests/data
 FT = 0.3048
 
 
