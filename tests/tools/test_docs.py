@@ -1,0 +1,98 @@
+"""The generated reference pages are up to date and complete: docs/cli.md is what
+tools/make_cli_reference.py writes from the parser, docs/vehicle-file.md what
+tools/make_vehicle_reference.py writes from the loader (after changing a command or a reader,
+rerun the script), and each lists every command, option and allowed key."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+CLI_PAGE = ROOT / "docs" / "cli.md"
+VEHICLE_PAGE = ROOT / "docs" / "vehicle-file.md"
+
+
+def _load_script(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses resolve annotations through sys.modules
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        sys.modules.pop(spec.name, None)
+        raise
+    return module
+
+
+def _walk(parser: argparse.ArgumentParser, name: str):
+    yield name, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub_name, sub in action.choices.items():
+                yield from _walk(sub, f"{name} {sub_name}")
+
+
+def test_committed_cli_page_is_up_to_date():
+    page = CLI_PAGE.read_text(encoding="utf-8")
+    assert page == _load_script("make_cli_reference").render(), (
+        "docs/cli.md is out of date: run python tools/make_cli_reference.py")
+
+
+def test_cli_page_names_every_command_and_option():
+    from twing_sim.cli.main import build_parser
+
+    page = CLI_PAGE.read_text(encoding="utf-8")
+    commands = list(_walk(build_parser(), "twing-sim"))
+    assert len(commands) > 10
+    for name, parser in commands[1:]:
+        assert f"`{name}`" in page, name
+        for action in parser._actions:
+            for flag in action.option_strings:
+                if flag not in ("-h", "--help"):
+                    assert f"`{flag}`" in page, (name, flag)
+
+
+def _sections(page: str) -> dict[str, str]:
+    """Heading text -> the section's body."""
+    parts = re.split(r"^#{2,3} (.+)$", page, flags=re.M)
+    return {parts[i].strip(): parts[i + 1] for i in range(1, len(parts) - 1, 2)}
+
+
+def test_committed_vehicle_page_is_up_to_date():
+    fresh = _load_script("make_vehicle_reference").render()
+    assert VEHICLE_PAGE.read_text(encoding="utf-8") == fresh, (
+        "docs/vehicle-file.md is out of date: run python tools/make_vehicle_reference.py")
+
+
+def test_every_allowed_key_is_documented_in_its_table():
+    script = _load_script("make_vehicle_reference")
+    tables, prop_tables = script.collect()
+    sections = _sections(VEHICLE_PAGE.read_text(encoding="utf-8"))
+    assert {"mass", "surface", "surface.control_surface", "engine", "propeller", "sensors.gps",
+            "contact_point", "bridge.px4.output"} <= set(tables)
+    n = 0
+    for path, info in tables.items():
+        body = sections[script._title(path, info)]
+        for name, key in info.keys.items():
+            row = next((r for r in body.splitlines() if r.startswith(f"| `{name}` |")), None)
+            assert row is not None, (path, name)
+            assert key.allowed and key.allowed in row, (path, name, row)
+            n += 1
+    assert n > 90
+    assert "diameter_m" in prop_tables[""].keys
+
+
+def test_a_range_that_follows_another_value_needs_words(monkeypatch):
+    """The generator refuses to print a range it measured on one sample file only."""
+    script = _load_script("make_vehicle_reference")
+    monkeypatch.delitem(script.DYNAMIC, ("propeller", "hub_radius_m"))
+    try:
+        script.collect()
+    except SystemExit as exc:
+        assert "hub_radius_m" in str(exc)
+    else:
+        raise AssertionError("a value-dependent range went through unnoticed")
