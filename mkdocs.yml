@@ -24,7 +24,7 @@ nav:
       - SITL (PX4, ArduPilot): sitl.md
       - Gymnasium: gym.md
       - Replay in rerun: replay.md
-  - Validation: validation.md
+  - Validation: validation/index.md
   - Performance: performance.md
   - Changelog: changelog.md
 exclude_docs: |
