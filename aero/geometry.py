@@ -3,7 +3,7 @@
 Everything here is a frozen dataclass in SI units (m, rad, W, rev/min where named ``rpm``).
 Positions are in body axes FRD (X forward along the thrust line, Y starboard, Z down) with
 the origin at the vehicle reference point; the CG is carried by the vehicle, not here.
-This module imports nothing else of the project (floor 1 of DESIGN.md).
+This module imports nothing else of the project (the bottom layer: docs/architecture.md).
 """
 
 from __future__ import annotations

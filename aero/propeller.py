@@ -13,7 +13,7 @@ right-handed triad (e2 the body Y direction projected into the disc for an X-axi
 azimuth psi is measured from e2 toward e3. Blade motion direction
 e_psi = s (e1 x e_r), s = +1 for a right-handed rotor.
 
-Coefficients follow DESIGN.md: CT = T/(rho n^2 D^4), CP = P/(rho n^3 D^5), J = V_a/(n D),
+Coefficients follow docs/conventions.md: CT = T/(rho n^2 D^4), CP = P/(rho n^3 D^5), J = V_a/(n D),
 FM = CT^1.5 / (sqrt(pi/2) CP).
 """
 
@@ -126,7 +126,7 @@ def discretise(prop: Propeller, n_radial: int = 20, n_azimuth: int = 36,
 def flight_condition_velocity(airspeed_mps, alpha_rad, beta_rad) -> np.ndarray:
     """Body-axis velocity through the air (u, v, w) from the paper's signed (V, alpha, beta).
 
-    u = V cos(alpha) cos(beta), v = V sin(beta), w = V sin(alpha) cos(beta)  (DESIGN.md).
+    u = V cos(alpha) cos(beta), v = V sin(beta), w = V sin(alpha) cos(beta)  (docs/conventions.md).
     Broadcasts; returns (..., 3) in m/s.
     """
     v = np.asarray(airspeed_mps, dtype=float)

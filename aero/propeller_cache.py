@@ -1,5 +1,5 @@
-"""Power-matched propeller solutions shared between flight conditions (DESIGN.md, "Propeller
-coefficients": a rotor's solution depends on the axial inflow, the in-plane inflow magnitude,
+"""Power-matched propeller solutions shared between flight conditions (docs/conventions.md:
+a rotor's solution depends on the axial inflow, the in-plane inflow magnitude,
 the rates and the rpm; the loads rotate with the in-plane direction).
 
 The rotor sees the flow at its disc centre, v_c = V + omega x (P - CG), and the body rates

@@ -283,7 +283,7 @@ def glauert_induced_velocity(
     V'^2 = (V cos a + v)^2 + (V sin a)^2. So ``alpha_disc_rad`` is measured from the propeller
     axis (V cos a is the axial component, positive flowing aft through the disc like v_ia):
     a = 0 gives v (V + v) = T/(2 rho A), a = 90 deg (edge-on) v^2 (v^2 + V^2) = (T/(2 rho A))^2.
-    V is signed (DESIGN.md): V < 0 is flow from behind. The sign of v follows the thrust
+    V is signed (docs/conventions.md): V < 0 is flow from behind. The sign of v follows the thrust
     (T < 0 is solved as the mirrored problem, V cos a -> -V cos a).
 
     Root: the smallest positive one, which is momentum theory's self-consistent branch: the

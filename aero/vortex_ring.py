@@ -1,4 +1,4 @@
-"""Empirical induced velocity in the vortex-ring and turbulent-wake states (DESIGN.md, "Descent").
+"""Empirical induced velocity in the vortex-ring and turbulent-wake states (docs/conventions.md).
 
 Between hover and the windmill-brake state (0 > V_c > -2 v_h along the axis) momentum
 theory has no valid solution. The blade-element kernel then takes the streamtube's axial

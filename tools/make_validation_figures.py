@@ -6,7 +6,7 @@ Run from the repository root::
 
 Each figure draws our prediction beside the reference it is validated against -- the paper
 (Stone, "Aerodynamic modeling of the wing-propeller interaction for a tail-sitter unmanned
-air vehicle", /work/shared/paper/tailsitter-wing-propeller-aero.txt), the UIUC propeller
+air vehicle", Journal of Aircraft 45 (1), 2008), the UIUC propeller
 measurements (tests/data/UIUC_apce_17x12_perf.csv) or a classical formula -- and the README
 lists every figure with a one-line caption and the key numbers it measured (ours vs the
 reference). ``--quick`` coarsens the sweeps (alpha step 10 deg on the coarse grid, fewer

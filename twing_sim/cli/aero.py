@@ -3,7 +3,7 @@
 ``aero prop``: the full-azimuth blade-element solution of every propeller of a vehicle (or of
 one stand-alone propeller file) at a batch of flight conditions, with the disc induced
 velocities and the contracted slipstream (Eqs. 1-3) at the wing mid-chord. Output: a
-readable table, or with ``--json`` the document of DESIGN.md ("Command line"), and with
+readable table, or with ``--json`` the document of docs/conventions.md ("JSON output"), and with
 ``--plot DIR`` the paper's Figs. 5, 6, 8 and 9 for the first condition.
 """
 
@@ -131,7 +131,7 @@ def conditions_from_args(args: argparse.Namespace) -> Conditions:
 def wing_midchord_distance(geometry: AeroGeometry, prop: Propeller) -> float | None:
     """Distance s from the disc to the mid-chord of the first WING surface, along the thrust
     axis (positive behind the disc), at the disc centre's spanwise station; None without a
-    wing. For the demonstrator s = 0.320 + 0.336/2 = 0.488 m (1.6 ft, DESIGN.md)."""
+    wing. For the demonstrator s = 0.320 + 0.336/2 = 0.488 m (1.6 ft, the paper's Sec. IIB)."""
     wing = next((s for s in geometry.surfaces if s.kind is SurfaceKind.WING), None)
     if wing is None:
         return None
@@ -373,7 +373,7 @@ def _warnings(runs: list[PropRun], cond: Conditions) -> None:
 
 
 def run_prop(args: argparse.Namespace) -> int:
-    """``twing-sim aero prop``: see the module docstring and DESIGN.md."""
+    """``twing-sim aero prop``: see the module docstring and docs/cli.md."""
     t0 = time.perf_counter()
     cond = conditions_from_args(args)
     source = load_source(args)

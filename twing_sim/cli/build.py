@@ -1,4 +1,4 @@
-"""Handlers of ``twing-sim aero build`` and ``aero info`` (DESIGN.md "Command line"; the
+"""Handlers of ``twing-sim aero build`` and ``aero info`` (docs/cli.md; the
 parsers live in ``twing_sim.cli``).
 
 ``aero build``: solve an envelope (default: the shipped ``default``, the paper's Table 4)

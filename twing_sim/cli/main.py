@@ -1,4 +1,4 @@
-"""The ``twing-sim`` command (DESIGN.md "Command line").
+"""The ``twing-sim`` command (docs/cli.md).
 
 Layout: ``main`` builds one :mod:`argparse` tree from small registrar functions, one per
 command, and calls the handler the chosen command stored in ``args.handler``. Handlers live

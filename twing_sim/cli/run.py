@@ -1,4 +1,4 @@
-"""``twing-sim scenarios`` and ``twing-sim run SCENARIO`` (DESIGN.md "Command line").
+"""``twing-sim scenarios`` and ``twing-sim run SCENARIO`` (docs/cli.md).
 
 ``run`` prints the metrics table and a verdict (exit 1 on a failed metric); ``--json`` gives
 ``{"scenario", "passed", "metrics": {NAME: {"value", "threshold", "unit", "passed"}},

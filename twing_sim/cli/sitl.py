@@ -1,4 +1,4 @@
-"""Handler of ``twing-sim sitl`` (DESIGN.md "Command line"; the parser lives in
+"""Handler of ``twing-sim sitl`` (docs/cli.md; the parser lives in
 ``twing_sim.cli``): a real autopilot flies the plant over MAVLink (PX4) or JSON (ArduPilot).
 
 ``--autopilot px4``: listens on TCP 4560 + ``--instance`` (or ``--port``) for PX4's

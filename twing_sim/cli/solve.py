@@ -1,5 +1,5 @@
-"""Handlers of ``twing-sim aero solve``, ``aero polar`` and ``aero mesh`` (DESIGN.md "Command
-line"; the parsers live in ``twing_sim.cli``).
+"""Handlers of ``twing-sim aero solve``, ``aero polar`` and ``aero mesh`` (docs/cli.md;
+the parsers live in ``twing_sim.cli``).
 
 ``aero solve``: one flight condition through ``aero.cases.solve_condition``: body FRD forces
 and moments about the CG (inviscid and viscous), every derivative per SI unit and the
@@ -132,7 +132,7 @@ def _grid_doc(spec: str, grid: Grid) -> dict:
 
 # --------------------------------------------------------------------------- aero solve
 def solve_document(vehicle, args, grid: Grid, result, seconds: float) -> dict:
-    """The ``aero solve --json`` document (DESIGN.md) plus condition, grid, propellers, cg."""
+    """The ``aero solve --json`` document (docs/conventions.md) + condition, grid, props, cg."""
     sols = result.strips["propellers"]
     props = [{"name": p.name, "rpm": s.rpm[0], "thrust_N": s.thrust_N[0],
               "power_W": s.power_W[0]} for p, s in zip(vehicle.aero.propellers, sols,

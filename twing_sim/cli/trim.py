@@ -1,4 +1,4 @@
-"""``twing-sim trim`` and ``twing-sim linearize`` (DESIGN.md "Command line").
+"""``twing-sim trim`` and ``twing-sim linearize`` (docs/cli.md).
 
 Without ``--airspeed`` (or with 0): hover at rest in a steady crosswind of ``--wind`` m/s
 normal to the wing (blowing onto the belly); with ``--airspeed V`` > 0: level flight at V in

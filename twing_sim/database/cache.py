@@ -1,4 +1,4 @@
-"""The aero-database cache: the one place where the plant calls the solver (DESIGN.md floor 3).
+"""The aero-database cache: the one place where the plant calls the solver (docs/architecture.md).
 
 Databases live in ``platformdirs.user_cache_dir("twing-sim")`` (or ``$TWING_SIM_CACHE_DIR``),
 one file per (vehicle aero hash, solver version and source fingerprint, grid, envelope hash)::

@@ -5,7 +5,7 @@ vehicles (body FRD, about the CG) come from ``AeroTables.forces`` or the compile
 ``lookup_kernel[_into]`` (numba, callable from ``njit`` code, ``AeroTables.kernel_tables``
 first) and ``lookup_kernel_parallel_into`` (all threads, for large batches).
 
-Flight condition (DESIGN.md): V signed so that alpha, beta stay within +-90 deg, body relative
+Flight condition (docs/conventions.md): V signed so alpha, beta stay within +-90 deg, body relative
 wind u = V cos a cos b, v = V sin b, w = V sin a cos b. Inverse used here: s = -1 if u < 0
 else +1, V = s |(u, v, w)|, alpha = atan2(s w, |u|), beta = atan2(s v, hypot(u, w)); so u = 0
 gives V >= 0 (alpha = +-90 deg if w != 0), and V = 0 gives alpha = beta = 0 (the stored loads

@@ -1,4 +1,4 @@
-"""Gymnasium environments of the plant (DESIGN.md "Front ends"): ``twing_sim/Hover-v0`` and
+"""Gymnasium environments of the plant (docs/gym.md): ``twing_sim/Hover-v0`` and
 ``twing_sim/Transition-v0``, single (:class:`~twing_sim.envs.hover.HoverEnv`,
 :class:`~twing_sim.envs.transition.TransitionEnv`) and vectorised over one batched
 Simulator (:class:`~twing_sim.envs.vector.TwingVectorEnv`, their ``vector_entry_point``).

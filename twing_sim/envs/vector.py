@@ -1,7 +1,7 @@
 """A true vector env: ``num_envs`` sub-envs over ONE batched ``Simulator`` (one compiled call
 steps them all; no Python loop over sub-envs on the step path), Gymnasium's default
 next-step autoreset. ``reset(seed=s)`` seeds sub-env i with s + i, so it equals single
-envs reset with s + i bit for bit (DESIGN.md "Seeds").
+envs reset with s + i bit for bit (docs/conventions.md, "Seeds").
 
 Made by ``gymnasium.make_vec("twing_sim/Hover-v0", num_envs=N)`` (the ids'
 ``vector_entry_point``) or directly, ``TwingVectorEnv(N, task="hover")``; keyword arguments

@@ -1,6 +1,6 @@
 """Unit quaternions, scalar first (w, x, y, z), batched over leading axes.
 
-Convention (DESIGN.md): ``quat_body_to_ned_wxyz`` rotates body (FRD) vectors into earth (NED)
+Convention (docs/conventions.md): ``quat_body_to_ned_wxyz`` rotates body (FRD) vectors into NED
 axes, v_ned = q ⊗ (0, v_body) ⊗ q*, i.e. v_ned = R(q) v_body with ``R = quat_to_matrix(q)``.
 Composition: if q_ab takes b-vectors to a and q_bc takes c-vectors to b, q_ac = q_ab ⊗ q_bc.
 

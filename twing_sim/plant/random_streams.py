@@ -5,7 +5,7 @@ Every model is (a) a frozen dataclass of float64 parameter arrays, (b) pure
 Python wrapper. Kernels draw no random numbers: they read standard normals that a
 :class:`NormalBlocks` pre-draws, in blocks, outside the compiled code.
 
-Seeds (DESIGN.md): ``seed`` is an int, a :class:`numpy.random.SeedSequence`, or a sequence of
+Seeds (docs/conventions.md): ``seed`` is an int, a ``numpy.random.SeedSequence``, or a sequence of
 them, one per vehicle. :func:`vehicle_seed_sequences` turns it into one SeedSequence per
 vehicle (an int or SeedSequence with ``batch > 1`` is spawned into ``batch`` children; a
 sequence must have ``batch`` entries; ``None`` draws fresh OS entropy). Each consumer takes its
@@ -31,7 +31,7 @@ SeedLike = int | np.random.SeedSequence | Sequence[int | np.random.SeedSequence]
 __all__ = ["NormalBlocks", "SeedLike", "stream_generator", "vehicle_seed_sequences"]
 
 def vehicle_seed_sequences(seed: SeedLike, batch: int) -> list[np.random.SeedSequence]:
-    """One SeedSequence per vehicle from a DESIGN.md ``seed`` (see the module docstring)."""
+    """One SeedSequence per vehicle from a ``seed`` (see the module docstring)."""
     if batch < 1:
         raise ValueError(f"batch = {batch!r}: must be an int >= 1")
     if seed is None or isinstance(seed, int | np.integer | np.random.SeedSequence):

@@ -11,7 +11,7 @@ point the state's position tracks):
   each control surface is cut out and becomes a :class:`ControlPart`;
 - a :class:`ControlPart` holds its hinge point and hinge axis, and its vertices relative
   to the hinge point: rotating them by the deflection about the axis is the deflected
-  surface. The axis is oriented so that a positive deflection follows DESIGN.md: elevons
+  surface. The axis is oriented so that a positive deflection follows docs/conventions.md: elevons
   (horizontal surfaces) trailing edge down (+Z body), rudders (fins) trailing edge to port
   (-Y body): the axis points to +Y on a horizontal surface, to +Z on a fin;
 - the body as a diamond-section prism of ``width_m`` with a pointed nose (first 15 % of
@@ -29,7 +29,7 @@ body -> ENU is q_EN ⊗ q_body->NED with q_EN = (0, 1/sqrt 2, 1/sqrt 2, 0) (a ha
 the north-east diagonal), and rerun wants it scalar last (``wxyz_to_xyzw``). Body-frame
 meshes and vectors (thrust, aero force) are children of the vehicle's transform and stay FRD.
 
-**Euler angles** (for people only; DESIGN.md: nothing may depend on them): ZYX yaw, pitch,
+**Euler angles** (for people only; docs/conventions.md: nothing may depend on them): ZYX yaw, pitch,
 roll of body -> NED. A tail-sitter hovers at pitch 90 deg, where yaw and roll are singular
 (they jump); the quaternion plot is the truth.
 """

@@ -36,7 +36,7 @@ class Commands:
 
 @dataclass(frozen=True)
 class State:
-    """Plant state (DESIGN.md "State and commands"); with a batch every field gains a leading
+    """Plant state (docs/conventions.md); with a batch every field gains a leading
     axis N (``t_s`` then is (N,)). A snapshot: its arrays are the caller's own."""
 
     t_s: float | np.ndarray

@@ -87,7 +87,7 @@ class AirspeedConfig:
 @dataclass(frozen=True)
 class GpsConfig:
     """GNSS receiver (u-blox M8 class, open sky): 0.8 m horizontal, 1.5 m vertical, 0.1 m/s
-    velocity (1 sigma), 5 Hz (HIL_GPS rate of DESIGN.md), 0.1 s latency."""
+    velocity (1 sigma), 5 Hz (the HIL_GPS rate of the SITL bridge), 0.1 s latency."""
 
     horizontal_std_m: float = 0.8
     vertical_std_m: float = 1.5
