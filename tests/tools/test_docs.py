@@ -96,3 +96,34 @@ def test_a_range_that_follows_another_value_needs_words(monkeypatch):
         assert "hub_radius_m" in str(exc)
     else:
         raise AssertionError("a value-dependent range went through unnoticed")
+
+
+PRIVATE = ("../shared", "shared/", "DESIGN.md", "paper/", "/work/")
+
+
+def test_the_product_cites_no_file_a_user_does_not_have():
+    """README, CHANGELOG, docs and the packages name no handbook or paper file of the
+    development setup: what they need of those is stated in docs/ with its source."""
+    files = [ROOT / "README.md", ROOT / "CHANGELOG.md", ROOT / "mkdocs.yml",
+             *sorted((ROOT / "docs").rglob("*.md"))]
+    for package in ("twing_sim", "aero", "controllers", "scenarios"):
+        files += sorted((ROOT / package).rglob("*.py")) + sorted((ROOT / package).rglob("*.toml"))
+    assert len(files) > 100
+    found = [f"{path.relative_to(ROOT)}:{n}: {word}"
+             for path in files
+             for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1)
+             for word in PRIVATE if word in line]
+    assert not found, found
+
+
+def test_readme_python_example_runs(tmp_path, monkeypatch, capsys):
+    """The README's first Python example, as printed there, runs and flies."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    code = re.search(r"```python\n(.*?)```", readme, flags=re.S).group(1)
+    assert "test_database()" in code  # the example must stay quick
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {"__name__": "readme_example"})
+    out = capsys.readouterr().out
+    height = float(re.search(r"height (-?[\d.]+) m", out).group(1))
+    assert height > 1.0, out  # full throttle for 2 s climbs
+    assert (tmp_path / "flight.parquet").stat().st_size > 0
