@@ -127,3 +127,29 @@ def test_readme_python_example_runs(tmp_path, monkeypatch, capsys):
     height = float(re.search(r"height (-?[\d.]+) m", out).group(1))
     assert height > 1.0, out  # full throttle for 2 s climbs
     assert (tmp_path / "flight.parquet").stat().st_size > 0
+
+
+def test_python_examples_in_the_docs_parse_and_import_what_exists():
+    """Every ```python block of the README and docs/ is valid Python whose imports exist
+    (a renamed module or function breaks the test, not the reader)."""
+    import ast
+    import importlib
+    import importlib.util
+
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    blocks = [(page, code) for page in pages
+              for code in re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"),
+                                     flags=re.S)]
+    assert len(blocks) >= 5
+    for page, code in blocks:
+        tree = ast.parse(code, filename=str(page))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                module = importlib.import_module(node.module)
+                for alias in node.names:
+                    assert hasattr(module, alias.name) or importlib.util.find_spec(
+                        f"{node.module}.{alias.name}") is not None, (page.name, node.module,
+                                                                      alias.name)
+            elif isinstance(node, ast.Import):
+                for alias in node.names:
+                    importlib.import_module(alias.name)
