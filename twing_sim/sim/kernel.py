@@ -58,7 +58,8 @@ from twing_sim.plant.rigid_body import (
 from twing_sim.plant.wind import wind_kernel
 
 __all__ = ["KERNEL_ARGS", "QUANTITIES", "REACH_ACCELERATION_MPS2", "KernelArgs",
-           "compiled_entry", "make_kernel_args", "run_kernel_args", "set_kernel_logs"]
+           "compiled_entry", "make_kernel_args", "run_kernel_args", "set_kernel_logs",
+           "stage_derivative"]
 
 QUANTITIES = tuple([f"position_ned_m[{k}]" for k in range(3)]
                    + [f"velocity_ned_mps[{k}]" for k in range(3)]
@@ -435,3 +436,34 @@ def run_kernel_args(n_steps, step0, args, row0):
                        a.cmd_s, a.fault, a.rb, a.eng, a.mom_per, a.var, a.act, a.tables,
                        a.w_mean, a.w_diff, a.rho0_inv, a.origin_alt, a.ground, a.wind_p,
                        a.wind_s, a.scratch, a.logs, row0)
+
+
+@nb.njit(cache=True)
+def _throttle_mix(thr, w_mean, w_diff, th, td):
+    """The lookup's mean and differential throttle (N,) of the effective throttles ``thr``
+    (N, n_prop), as the step forms them."""
+    for i in range(thr.shape[0]):
+        a = b = 0.0
+        for j in range(thr.shape[1]):
+            a += w_mean[j] * thr[i, j]
+            b += w_diff[j] * thr[i, j]
+        th[i], td[i] = a, b
+
+
+@nb.njit(cache=True)
+def stage_derivative(args, xs, wind, thr, defl, var):
+    """d(state)/dt (M, 13) of the state rows ``xs`` (M, 13) by the step's own stage
+    evaluation (``_stage_loads``: air data, one lookup, ground, rotor momentum, variation
+    and CG offset, rigid body), with the parameters, database and ground of ``args`` (a
+    ``KernelArgs``; its state arrays are not read) and, per row, the wind ``wind`` (M, 3)
+    NED m/s held, effective throttle ``thr`` (M, n_prop) after the lag, deflections
+    ``defl`` (M, n_surf) rad and variation ``var`` (M, 5) (a row of ``Simulator.variation``).
+    Returns (derivative, rpm (M, n_prop), out-of-table lookups (M,))."""
+    n, n_prop = xs.shape[0], thr.shape[1]
+    scr, _, lk, s1, _, _, _, _, _ = _scratch(n, n_prop, args.ground[0].shape[0])
+    th, td = s1[7], s1[8]
+    _throttle_mix(thr, args.w_mean, args.w_diff, th, td)
+    rpm, oot, k = np.empty((n, n_prop)), np.zeros(n, np.int64), np.empty((n, STATE_SIZE))
+    _stage_loads(xs, wind, th, td, defl, rpm, oot, args.origin_alt, args.rho0_inv, args.tables,
+                 args.ground, args.mom_per, var, args.rb, scr, lk, k)
+    return k, rpm, oot

@@ -75,6 +75,7 @@ from twing_sim.plant.sensors import SensorParams, SensorReadings, Sensors
 from twing_sim.plant.wind import Wind, WindParams
 from twing_sim.sim.kernel import (
     QUANTITIES,
+    KernelArgs,
     _run_parallel,
     compiled_entry,
     make_kernel_args,
@@ -487,6 +488,14 @@ class Simulator:
         self.wind.reset(seed=seed, mask=mask)
         rpm = self._initial_rpm()
         self._rpm[idx] = rpm[idx]
+
+    def stage_args(self) -> KernelArgs:
+        """The step kernel's parameters, database and ground as a ``KernelArgs`` (the held
+        one of a serial simulator): what ``kernel.stage_derivative`` evaluates the plant
+        with (``twing_sim.sim.trim.PlantModel``)."""
+        c = self._kernel_call()
+        held, tail = c[5], c[3]
+        return held if held is not None else make_kernel_args(*tail, self._no_log)
 
     @property
     def state_array(self) -> np.ndarray:

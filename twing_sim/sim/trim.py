@@ -1,12 +1,12 @@
 """Trim and linearisation of the plant (python-control style: a pure f(x, u), then trim, then
 linearise, then design).
 
-The plant model here is the Simulator's, read from the same parts: the aero database lookup
-(:class:`twing_sim.database.lookup.AeroTables`), the rigid body (:mod:`twing_sim.plant.rigid_body`,
-with the rotors' gyroscopic term) and the ISA density at the altitude. In trim the servos and the
-throttle lag are at rest (effective throttle = command, deflection = command) and the vehicle is
-airborne (no ground contact), so ``PlantModel.derivative(x, u, wind)`` is the Simulator's
-state derivative with its actuator states in equilibrium.
+The plant model here is the Simulator's own: ``PlantModel.derivative(x, u, wind)`` is one
+stage evaluation of its compiled step (:func:`twing_sim.sim.kernel.stage_derivative`: air
+data, ISA density, the aero database lookup, ground contact, the rotors' gyroscopic term, the
+variation and CG offset, the rigid body), with the servos and the throttle lag at rest
+(effective throttle = command clipped to 0..1, deflection = command) and the wind held. Trim
+points are airborne (10 m up by default), where the ground does not act.
 
 Inputs ``u`` (n_prop + n_surf): the throttles in the vehicle file's propeller order, then the
 surface deflections (rad) in its surface order. Trim solves six equations (the three NED
@@ -39,14 +39,15 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from twing_sim.database.lookup import AeroTables
-from twing_sim.plant.atmosphere import isa
-from twing_sim.plant.engine import EngineParams, rotor_momentum
+from twing_sim.plant.engine import EngineParams
 from twing_sim.plant.quaternion import quat_from_axis_angle, quat_multiply, quat_to_matrix
-from twing_sim.plant.rigid_body import RigidBodyParams, state_derivative
+from twing_sim.plant.rigid_body import STATE_SIZE, RigidBodyParams
+from twing_sim.sim.kernel import KernelArgs, stage_derivative
+from twing_sim.sim.simulator import Simulator
 
-__all__ = ["ERROR_STATE_LABELS", "PlantModel", "TrimPoint", "hover_reference_quat",
-           "level_reference_quat", "linearize", "trim_hover", "trim_level",
-           "error_state", "compose_state"]
+__all__ = ["ERROR_STATE_LABELS", "NOMINAL_VARIATION", "PlantModel", "TrimPoint",
+           "compose_state", "error_state", "hover_reference_quat", "level_reference_quat",
+           "linearize", "trim_hover", "trim_level"]
 
 ERROR_STATE_LABELS = ("n_m", "e_m", "d_m", "vn_mps", "ve_mps", "vd_mps", "phi_x_rad",
                       "phi_y_rad", "phi_z_rad", "p_radps", "q_radps", "r_radps")
@@ -85,15 +86,21 @@ def _rotation_vector(q: np.ndarray) -> np.ndarray:
     return np.where(s > 1e-12, v * angle / np.where(s > 1e-12, s, 1.0), 2.0 * v)
 
 
+NOMINAL_VARIATION = (1.0, 1.0, 0.0, 0.0, 0.0)  # a row of Simulator.variation: none
+
+
 @dataclass(frozen=True, eq=False)
 class PlantModel:
-    """The Simulator's dynamics with servos and engines in equilibrium, airborne.
+    """The Simulator's dynamics with servos and engines in equilibrium.
 
     ``derivative(x, u, wind_ned_mps)``: x (N, 13) or (13,) state, u (N, n_u) or (n_u,)
     inputs (throttles 0..1, then deflections rad), wind (3,) or (N, 3) NED m/s; returns
-    d(state)/dt shaped like x. ``force_scale``/``mass_scale`` perturb the model (robustness).
+    d(state)/dt shaped like x. ``variation`` (5,): a row of ``Simulator.variation`` (aero
+    scale, 1 / mass scale, CG offset body x, y, z m), ``NOMINAL_VARIATION`` for none.
+    Build with ``from_simulator`` or ``from_parts``.
     """
 
+    stage_args: KernelArgs  # the Simulator's compiled parameters (``Simulator.stage_args``)
     tables: AeroTables
     rigid_body: RigidBodyParams
     engines: EngineParams
@@ -101,37 +108,34 @@ class PlantModel:
     surface_names: tuple[str, ...]
     surface_limits_rad: np.ndarray  # (n_surf, 2)
     origin_altitude_m: float = 0.0
-    aero_scale: float = 1.0  # x every looked-up force and moment (as Simulator(aero_scale=))
-    mass_scale: float = 1.0  # x mass and inertia (as Simulator(mass_scale=))
+    variation: np.ndarray = field(default_factory=lambda: np.array(NOMINAL_VARIATION))
     input_labels: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
         labels = tuple(f"throttle_{p.removesuffix('_propeller')}" for p in self.propeller_names) \
             + tuple(f"{s}_rad" for s in self.surface_names)
         object.__setattr__(self, "input_labels", labels)
+        var = np.array(self.variation, dtype=np.float64).reshape(5)
+        var.flags.writeable = False
+        object.__setattr__(self, "variation", var)
 
     @classmethod
     def from_simulator(cls, sim, *, nominal: bool = True) -> PlantModel:
-        """The simulator's model; ``nominal=False`` includes its vehicle 0's mass and aero
-        scales (the truth a robustness run flies, rather than what a controller assumes)."""
-        m = cls.from_parts(sim.vehicle, sim.tables, sim.rigid_body, sim.engines,
-                           sim.origin_altitude_m)
-        if nominal:
-            return m
-        from dataclasses import replace
-
-        return replace(m, aero_scale=float(sim.variation[0, 0]),
-                       mass_scale=1.0 / float(sim.variation[0, 1]))
+        """The simulator's model; ``nominal=False`` keeps its vehicle 0's variation (mass and
+        aero scales, CG offset: the truth a robustness run flies, rather than what a
+        controller assumes)."""
+        limits = np.array([[a.min_rad, a.max_rad] for a in sim.vehicle.actuators])
+        var = NOMINAL_VARIATION if nominal else sim.variation[0]
+        return cls(sim.stage_args(), sim.tables, sim.rigid_body, sim.engines,
+                   tuple(sim.vehicle.propeller_names), tuple(sim.vehicle.surface_names), limits,
+                   sim.origin_altitude_m, var)
 
     @classmethod
-    def from_parts(cls, vehicle, tables: AeroTables, rigid_body: RigidBodyParams | None = None,
-                   engines: EngineParams | None = None,
+    def from_parts(cls, vehicle, tables: AeroTables,
                    origin_altitude_m: float = 0.0) -> PlantModel:
-        rb = RigidBodyParams.from_vehicle(vehicle) if rigid_body is None else rigid_body
-        eng = EngineParams.from_vehicle(vehicle) if engines is None else engines
-        limits = np.array([[a.min_rad, a.max_rad] for a in vehicle.actuators])
-        return cls(tables, rb, eng, tuple(vehicle.propeller_names),
-                   tuple(vehicle.surface_names), limits, float(origin_altitude_m))
+        """The nominal model of ``vehicle`` on ``tables`` (a Simulator's, built for it)."""
+        return cls.from_simulator(Simulator(vehicle, tables, record=False,
+                                            origin_altitude_m=origin_altitude_m))
 
     @property
     def n_prop(self) -> int:
@@ -145,21 +149,17 @@ class PlantModel:
         return self.surface_names.index(name)
 
     def derivative(self, x, u, wind_ned_mps=(0.0, 0.0, 0.0)) -> np.ndarray:
-        xs = np.asarray(x, dtype=float)
+        xs = np.asarray(x, dtype=np.float64)
         single = xs.ndim == 1
-        x2 = np.atleast_2d(xs)
-        n = len(x2)
-        u2 = np.broadcast_to(np.asarray(u, dtype=float), (n, self.n_prop + self.n_surf))
-        w2 = np.broadcast_to(np.asarray(wind_ned_mps, dtype=float), (n, 3))
-        rot = quat_to_matrix(x2[:, 6:10])
-        v_air = np.einsum("nji,nj->ni", rot, x2[:, 3:6] - w2)
-        rho = isa(self.origin_altitude_m - x2[:, 2], geometric=True).density_kgpm3
-        loads = self.tables.forces(v_air, x2[:, 10:13], np.clip(u2[:, :self.n_prop], 0.0, 1.0),
-                                   u2[:, self.n_prop:], rho)
-        h = rotor_momentum(loads.rpm, self.engines)
-        k = self.aero_scale / self.mass_scale  # uniform density: J and m scale together
-        out = state_derivative(x2, loads.force_body_N * k, loads.moment_body_Nm * k,
-                               self.rigid_body, h / self.mass_scale)
+        x2 = np.ascontiguousarray(xs.reshape(-1, STATE_SIZE))
+        n, n_prop = len(x2), self.n_prop
+        u2 = np.broadcast_to(np.asarray(u, dtype=np.float64), (n, n_prop + self.n_surf))
+        thr = np.ascontiguousarray(np.clip(u2[:, :n_prop], 0.0, 1.0))
+        defl = np.ascontiguousarray(u2[:, n_prop:])
+        wind = np.ascontiguousarray(np.broadcast_to(np.asarray(wind_ned_mps, dtype=np.float64),
+                                                    (n, 3)))
+        var = np.ascontiguousarray(np.broadcast_to(self.variation, (n, 5)))
+        out = stage_derivative(self.stage_args, x2, wind, thr, defl, var)[0]
         return out[0] if single else out
 
 

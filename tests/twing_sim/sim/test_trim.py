@@ -6,6 +6,11 @@ paper's hover point); a crosswind on the belly must be balanced by leaning into 
 balance: T sin(tilt) = drag); the attitude kinematics rows of A are exact (d position / dt =
 velocity, d phi / dt = body rate at zero trim rate), so they test the linearisation's
 bookkeeping independently of the aero.
+
+Trim and the Simulator are one model (``PlantModel.derivative`` is the step kernel's stage
+evaluation): an RK4 step built in Python from ``derivative`` equals the Simulator's step bit
+for bit, with a CG offset and mass / aero scales; the linearisation matches finite differences
+of the Simulator's steps; the Simulator holds a trim point to within what its residual allows.
 """
 
 from __future__ import annotations
@@ -19,8 +24,13 @@ import pytest
 from twing_sim.cli import main
 from twing_sim.database import cache as aero_cache
 from twing_sim.database.lookup import AeroTables
+from twing_sim.plant.rigid_body import I_QUAT, normalize_quaternions, rk4_combine, rk4_stage
+from twing_sim.plant.wind import WindParams
+from twing_sim.sim.simulator import Simulator
+from twing_sim.sim.state import Commands, State
 from twing_sim.sim.trim import (
     ERROR_STATE_LABELS,
+    NOMINAL_VARIATION,
     PlantModel,
     compose_state,
     error_state,
@@ -31,6 +41,7 @@ from twing_sim.sim.trim import (
 from twing_sim.vehicle.model import load_vehicle
 
 STILL_AIR_HOVER_THROTTLE = 0.583  # propeller issue: half the weight per engine, still air
+VARIATION = {"mass_scale": 1.08, "aero_scale": 0.93, "cg_offset_m": (0.012, -0.006, 0.004)}
 
 
 @pytest.fixture(scope="module")
@@ -152,3 +163,131 @@ def test_cli_trim_and_linearize_json(database, capsys):
     assert all(len(e) == 2 for e in doc["eigenvalues"]) and len(doc["eigenvalues"]) == 12
     assert main(["trim", "--vehicle", "twing", "--airspeed", "25", "--wind", "3",
                  "--database", str(database)]) == 2
+
+
+def _varied_sim(database, batch, dt, wind=(0.0, 0.0, 0.0)):
+    """A Simulator with ``VARIATION`` and a steady ``wind`` (no turbulence, no gusts)."""
+    return Simulator(load_vehicle("twing"), AeroTables.load(database), batch=batch, dt=dt,
+                     wind=WindParams.from_config(steady_ned_mps=wind), record=True, **VARIATION)
+
+
+def _step_from(sim, rows, inputs):
+    """The Simulator's state after one step from ``rows`` (k, 13) with the effective
+    throttles and deflections at ``inputs`` (k, n_u) and commanded there (so they hold)."""
+    n = sim.n_prop
+    sim.reset_vehicles(np.arange(len(rows)), rows, throttle=inputs[:, :n],
+                       deflection_rad=inputs[:, n:])
+    sim.step_arrays(inputs[:, :n], inputs[:, n:])
+    return sim.state_array.copy()
+
+
+def test_trim_derivative_is_the_simulators_stage_derivative(database):
+    """An RK4 step assembled from ``PlantModel.derivative`` (rigid_body's rk4_stage /
+    rk4_combine, the kernel's own arithmetic) equals the Simulator's step bit for bit, at
+    hover and level-flight states with rates, in a steady wind, with a CG offset and mass /
+    aero scales: the two evaluate one f(x, u). The nominal model misses the variation."""
+    dt, wind = 0.004, np.array([-3.0, 1.5, 0.2])
+    sim = _varied_sim(database, 6, dt, wind)
+    truth = PlantModel.from_simulator(sim, nominal=False)
+    np.testing.assert_array_equal(truth.variation, sim.variation[0])
+    nominal = PlantModel.from_simulator(sim)
+    np.testing.assert_array_equal(nominal.variation, NOMINAL_VARIATION)
+    hover, level = trim_hover(nominal), trim_level(nominal, 25.0)
+    rng = np.random.default_rng(7)
+    rows, inputs = [], []
+    for point in (hover, hover, hover, level, level, level):
+        x = point.state.copy()
+        x[2] -= rng.uniform(0.0, 20.0)  # 10 .. 30 m up: airborne
+        x[3:6] += rng.normal(scale=2.0, size=3)
+        x[6:10] = compose_state(x, np.r_[np.zeros(6), rng.normal(scale=0.2, size=3),
+                                         np.zeros(3)])[6:10]
+        x[10:13] = rng.normal(scale=0.5, size=3)
+        rows.append(x)
+        inputs.append(point.inputs + np.r_[rng.uniform(-0.1, 0.1, 2),
+                                           rng.uniform(-0.1, 0.1, 4)])
+    rows, inputs = np.array(rows), np.array(inputs)
+    x1 = _step_from(sim, rows, inputs)
+    np.testing.assert_array_equal(sim.log()["wind_ned_mps"][-1], np.tile(wind, (6, 1)))
+
+    def rk4(model):
+        x, half = sim.state_array.copy(), 0.5 * dt
+        x[:] = rows
+        normalize_quaternions(x, I_QUAT)  # as reset_vehicles does
+        k1 = model.derivative(x, inputs, wind)
+        k2 = model.derivative(rk4_stage(x, k1, half, np.empty_like(x)), inputs, wind)
+        k3 = model.derivative(rk4_stage(x, k2, half, np.empty_like(x)), inputs, wind)
+        k4 = model.derivative(rk4_stage(x, k3, dt, np.empty_like(x)), inputs, wind)
+        return normalize_quaternions(rk4_combine(x, k1, k2, k3, k4, dt, np.empty_like(x)),
+                                     I_QUAT)
+
+    np.testing.assert_array_equal(rk4(truth), x1)
+    # the variation matters: without it the rates after the step are visibly off
+    assert np.max(np.abs(rk4(nominal)[:, 10:13] - x1[:, 10:13])) > 1e-3
+
+
+def test_linearisation_matches_finite_differences_of_the_simulator(database):
+    """Central differences of one Simulator step of dt from the trim (state and inputs
+    perturbed) against the linear model's exp(A dt) and int_0^dt exp(A s) ds B (RK4 is exact
+    to O(dt^5) for a linear system; the nonlinearity is O(eps^2)): they agree to the rounding
+    of the finite differences, about 2e-16 x 10 m / (2 eps dt) = 1e-7 (the position rows), far
+    inside 1e-5 max|A|. The nominal model's A differs from the varied plant's by O(1)."""
+    from scipy.linalg import expm
+
+    dt, eps, wind = 1e-3, 1e-5, np.array([-6.096, 0.0, 0.0])  # the V = 0 kink avoided
+    sim = _varied_sim(database, 2 * 12 + 2 * 6, dt, wind)
+    truth = PlantModel.from_simulator(sim, nominal=False)
+    trim = trim_hover(truth, wind)
+    lin = linearize(truth, trim)
+    a, b = lin.A, lin.B
+    rows = np.concatenate([compose_state(trim.state, np.eye(12) * eps),
+                           compose_state(trim.state, -np.eye(12) * eps),
+                           np.tile(trim.state, (12, 1))])
+    inputs = np.concatenate([np.tile(trim.inputs, (24, 1)), trim.inputs + np.eye(6) * eps,
+                             trim.inputs - np.eye(6) * eps])
+    e = error_state(_step_from(sim, rows, inputs), trim.state)
+    phi = (e[0:12] - e[12:24]).T / (2.0 * eps)
+    gamma_b = (e[24:30] - e[30:36]).T / (2.0 * eps)
+    phi_lin = expm(a * dt)
+    gamma_lin = sum(np.linalg.matrix_power(a * dt, k) / math.factorial(k + 1)
+                    for k in range(6)) @ b * dt
+    scale_a = np.max(np.abs(a))
+    np.testing.assert_allclose((phi - np.eye(12)) / dt, (phi_lin - np.eye(12)) / dt,
+                               rtol=0.0, atol=1e-5 * scale_a)
+    np.testing.assert_allclose(gamma_b / dt, gamma_lin / dt, rtol=0.0,
+                               atol=1e-5 * np.max(np.abs(b)))
+    nominal = PlantModel.from_simulator(sim)
+    assert np.max(np.abs(linearize(nominal, trim_hover(nominal, wind)).A - a)) > 0.1
+
+
+@pytest.mark.parametrize("kind", ["hover", "level"])
+def test_the_simulator_holds_a_trim_point(database, kind):
+    """The Simulator started at a trim of its own varied model (CG offset, scales), the
+    commands held at the trim's, stays there: after T the velocity moves by at most
+    residual T and the rates by 2 residual T (the trim's weights count rad/s^2 over a 0.5 m
+    arm), plus rounding, grown by at most exp(lambda_max T) through the open-loop unstable
+    modes. The nominal model's trim (CG and scales ignored) drifts away at once."""
+    dt, steps = 0.004, 50
+    t = steps * dt
+    wind = np.array([0.0, -4.0, 0.0]) if kind == "hover" else np.zeros(3)
+    sim = _varied_sim(database, None, dt, wind)
+    n = sim.n_prop
+
+    def trim_and_hold(model):
+        point = trim_hover(model, wind) if kind == "hover" else trim_level(model, 25.0)
+        assert point.converged
+        x, u = point.state, point.inputs
+        sim.reset(State(0.0, x[0:3], x[3:6], x[6:10], x[10:13], np.zeros(n), u[n:]),
+                  throttle=u[:n])
+        sim.run(steps, Commands(throttle=u[:n], surfaces_rad=u[n:]))
+        x1 = sim.state_array[0]
+        return point, np.max(np.abs(x1[3:6] - x[3:6])), np.max(np.abs(x1[10:13] - x[10:13]))
+
+    truth = PlantModel.from_simulator(sim, nominal=False)
+    point, dv, dw = trim_and_hold(truth)
+    lam = float(np.max(np.linalg.eigvals(linearize(truth, point).A).real))
+    growth = math.exp(max(0.0, lam) * t)
+    floor = 1e-12  # rounding over the steps
+    assert dv <= (point.residual * t + floor) * growth
+    assert dw <= (2.0 * point.residual * t + floor) * growth
+    _, dv, dw = trim_and_hold(PlantModel.from_simulator(sim))
+    assert dv > 1e-2 and dw > 1e-2
