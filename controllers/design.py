@@ -23,14 +23,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from controllers.mixer import VIRTUAL_INPUTS, Mixer
 from twing_sim.sim.trim import PlantModel, TrimPoint, linearize, trim_hover, trim_level
 
-__all__ = ["FlightWeights", "GainPoint", "HoverWeights", "Schedule", "design_flight_schedule",
-           "design_hover_schedule", "design_point", "loop_margins"]
+__all__ = ["Blend", "FlightWeights", "GainPoint", "HoverWeights", "Schedule",
+           "design_flight_schedule", "design_hover_schedule", "design_point", "loop_margins"]
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,14 @@ class GainPoint:
     margins: dict = field(default_factory=dict)
 
 
+class Blend(NamedTuple):
+    """A place on a schedule: value = (1 - weight) point[lower] + weight point[upper]."""
+
+    lower: int
+    upper: int
+    weight: float
+
+
 @dataclass(frozen=True, eq=False)
 class Schedule:
     """Gain points sorted by ``schedule_value`` (wind speed for hover, airspeed in flight);
@@ -99,14 +108,15 @@ class Schedule:
     def values(self) -> np.ndarray:
         return np.array([p.schedule_value for p in self.points])
 
-    def weights(self, s: float) -> tuple[int, int, float]:
+    def weights(self, s: float) -> Blend:
+        """The two points around ``s`` and the weight of the upper one (clamped ends)."""
         vals = self.values
         if len(vals) == 1 or s <= vals[0]:
-            return 0, 0, 0.0
+            return Blend(0, 0, 0.0)
         if s >= vals[-1]:
-            return len(vals) - 1, len(vals) - 1, 0.0
+            return Blend(len(vals) - 1, len(vals) - 1, 0.0)
         j = int(np.searchsorted(vals, s)) - 1
-        return j, j + 1, float((s - vals[j]) / (vals[j + 1] - vals[j]))
+        return Blend(j, j + 1, float((s - vals[j]) / (vals[j + 1] - vals[j])))
 
 
 def _lag_time_constants(model: PlantModel, vehicle) -> np.ndarray:

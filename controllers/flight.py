@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -25,7 +26,7 @@ from controllers.mixer import Mixer
 from twing_sim.sim.simulator import Commands, State
 from twing_sim.sim.trim import PlantModel
 
-__all__ = ["CruiseController", "FlightReference", "TransitionController"]
+__all__ = ["CruiseController", "FlightReference", "TrackTarget", "TransitionController"]
 
 
 @dataclass(frozen=True)
@@ -39,12 +40,24 @@ class FlightReference:
     position_ned_m: np.ndarray | None = None
 
 
+class TrackTarget(NamedTuple):
+    """What ``_reference_kernel`` steers to: heading (rad from north), airspeed (m/s) and
+    NED down position (m)."""
+
+    heading_rad: float
+    airspeed_mps: float
+    down_m: float
+
+
 @nb.njit(cache=True)
-def _reference_kernel(quats, i, j, w, psi, speed, down, x, track_point, out):
+def _reference_kernel(quats, blend, target, x, track_point, out):
     """The reference state (module docstring) into ``out`` (13,): the trim attitude nlerp'ed
-    between schedule points i, j, turned by the heading psi; velocity ``speed`` along psi;
-    position: ``track_point`` slid along the track to the vehicle (updated in place), at
-    ``down``; zero rates."""
+    between the schedule points of ``blend`` (a ``Blend``), turned by the heading psi;
+    velocity ``speed`` along psi; position: ``track_point`` slid along the track to the
+    vehicle at ``x`` (updated in place), at ``down``; zero rates (``target``: a
+    ``TrackTarget``)."""
+    i, j, w = blend.lower, blend.upper, blend.weight
+    psi, speed, down = target.heading_rad, target.airspeed_mps, target.down_m
     sign = 1.0 if quats[i] @ quats[j] >= 0.0 else -1.0
     q = (1.0 - w) * quats[i] + w * sign * quats[j]
     q /= np.sqrt(q @ q)
@@ -84,12 +97,12 @@ class CruiseController:
         self.track_point: np.ndarray | None = None
 
     def reference_state(self, x: np.ndarray, ref: FlightReference) -> np.ndarray:
-        i, j, w = self.law.schedule.weights(ref.airspeed_mps)
         if self.track_point is None:
             self.track_point = np.array(x[0:3], dtype=np.float64)
         out = np.empty(13)
-        _reference_kernel(self._quats, int(i), int(j), float(w), float(ref.heading_rad),
-                          float(ref.airspeed_mps), float(ref.down_m),
+        _reference_kernel(self._quats, self.law.schedule.weights(ref.airspeed_mps),
+                          TrackTarget(float(ref.heading_rad), float(ref.airspeed_mps),
+                                      float(ref.down_m)),
                           np.ascontiguousarray(x, dtype=np.float64), self.track_point, out)
         return out
 

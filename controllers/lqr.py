@@ -14,15 +14,16 @@ Per update (rate 1 / dt_s) from the state estimate x and a reference state x_ref
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 from controllers.design import Schedule
-from controllers.mixer import Mixer, mix_kernel
+from controllers.mixer import Mixer, MixerArrays, mix_kernel
 from twing_sim.sim.simulator import compiled_entry
 
-__all__ = ["ScheduledLqr"]
+__all__ = ["LawGains", "LawMemory", "LawOutput", "ScheduledLqr", "law_kernel", "path_error"]
 
 
 @nb.njit(cache=True)
@@ -50,11 +51,44 @@ def path_error(x, x_ref, psi, out):
         out[9 + m] = x[10 + m] - x_ref[10 + m]
 
 
+class LawGains(NamedTuple):
+    """What ``law_kernel`` holds fixed for one ``Schedule``: the gain points, the states it
+    feeds back, the actuator model and the mixer."""
+
+    gains: np.ndarray  # (n_points, 6, n_z) K per schedule point
+    v_trims: np.ndarray  # (n_points, 6) the trims' virtual inputs
+    kept: np.ndarray  # (n_k,) int64: error-state indices fed back
+    integrated: np.ndarray  # (n_i,) int64: error-state indices integrated
+    lag: np.ndarray  # (6,) 1 - exp(-dt / tau) of the actuator model per virtual input
+    dt_s: float
+    integral_limit: float  # +- bound of every integrator (m s)
+    mixer: MixerArrays
+
+
+class LawMemory(NamedTuple):
+    """The law's states, advanced in place: integrals (n_i,) and actuator model (6,)."""
+
+    integral: np.ndarray
+    actuator: np.ndarray
+
+
+class LawOutput(NamedTuple):
+    """Written by ``law_kernel``: per-actuator ``inputs`` (n_u,), ``applied`` virtual inputs
+    (6,)."""
+
+    inputs: np.ndarray
+    applied: np.ndarray
+
+
 @nb.njit(cache=True)
-def law_kernel(x, x_ref, psi, gains, v_trims, i0, i1, w, kept, integrated, integral,
-               actuator, lag, matrix, inverse, lower, upper, port, stbd, dt, limit, inputs,
-               applied):
-    """One update of the law (module docstring); integral and actuator advance in place."""
+def law_kernel(x, x_ref, psi, blend, law, memory, out):
+    """One update of the law (module docstring) from the state x (13,) and reference x_ref
+    (13,) at path heading ``psi`` rad, the gains blended by ``blend`` (a ``Blend``); the
+    ``memory`` (``LawMemory``) advances in place, ``out`` (``LawOutput``) gets the result;
+    returns True when the mixer limited a virtual input."""
+    i0, i1, w = blend.lower, blend.upper, blend.weight
+    gains, v_trims, kept, integrated = law.gains, law.v_trims, law.kept, law.integrated
+    integral, actuator = memory.integral, memory.actuator
     e = np.empty(12)
     path_error(x, x_ref, psi, e)
     nk, ni = kept.shape[0], integrated.shape[0]
@@ -73,10 +107,13 @@ def law_kernel(x, x_ref, psi, gains, v_trims, i0, i1, w, kept, integrated, integ
                 z = actuator[a] - ((1.0 - w) * v_trims[i0, a] + w * v_trims[i1, a])
             acc -= g * z
         v[r] = acc
-    limited = mix_kernel(v, matrix, inverse, lower, upper, port, stbd, inputs, applied)
+    applied = out.applied
+    limited = mix_kernel(v, law.mixer, out.inputs, applied)
     if not limited:
+        limit, dt = law.integral_limit, law.dt_s
         for m in range(ni):
             integral[m] = min(max(integral[m] + e[integrated[m]] * dt, -limit), limit)
+    lag = law.lag
     for a in range(6):
         actuator[a] += lag[a] * (applied[a] - actuator[a])
     return limited
@@ -94,12 +131,12 @@ class ScheduledLqr:
         self.integrated = list(p0.integrated_states)
         self._gains = np.stack([p.gain for p in schedule.points])
         self._v_trim = np.stack([p.v_trim for p in schedule.points])
-        self._lag = 1.0 - np.exp(-self.dt_s / schedule.tau_s)
-        self._kept = np.array(self.kept, dtype=np.int64)
-        self._integrated = np.array(self.integrated, dtype=np.int64)
-        self._inverse = np.linalg.inv(mixer.matrix)
-        self._inputs = np.empty(mixer.matrix.shape[0])
-        self.applied = np.empty(6)
+        self._law = LawGains(self._gains, self._v_trim, np.array(self.kept, dtype=np.int64),
+                             np.array(self.integrated, dtype=np.int64),
+                             1.0 - np.exp(-self.dt_s / schedule.tau_s), self.dt_s,
+                             self.integral_limit, mixer.kernel_args())
+        self._out = LawOutput(np.empty(mixer.matrix.shape[0]), np.empty(6))
+        self.applied = self._out.applied
         self.limited = False
         self._kernel = None
         self.reset()
@@ -115,6 +152,7 @@ class ScheduledLqr:
     @integral.setter
     def integral(self, value) -> None:  # the kernel updates it in place: keep its type
         self._integral = np.ascontiguousarray(value, dtype=np.float64).copy()
+        self._memory = None
 
     @property
     def actuator(self) -> np.ndarray:
@@ -123,6 +161,7 @@ class ScheduledLqr:
     @actuator.setter
     def actuator(self, value) -> None:
         self._actuator = np.ascontiguousarray(value, dtype=np.float64).copy()
+        self._memory = None
 
     def gains_at(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         i, j, w = self.schedule.weights(s)
@@ -148,15 +187,12 @@ class ScheduledLqr:
                ) -> np.ndarray:
         """One update; ``x``, ``x_ref`` (13,) states; returns the per-actuator inputs (the
         applied virtual inputs and the saturation flag in ``applied``, ``limited``)."""
-        i, j, w = self.schedule.weights(s)
-        m = self.mixer
+        if self._memory is None:  # the states were replaced (reset, match)
+            self._memory = LawMemory(self._integral, self._actuator)
         args = (np.ascontiguousarray(x, dtype=np.float64),
-                np.ascontiguousarray(x_ref, dtype=np.float64), float(psi_rad), self._gains,
-                self._v_trim, int(i), int(j), float(w), self._kept, self._integrated,
-                self.integral, self.actuator, self._lag, m.matrix, self._inverse, m.lower,
-                m.upper, int(m.throttle_ports[0]), int(m.throttle_ports[1]), self.dt_s,
-                self.integral_limit, self._inputs, self.applied)
+                np.ascontiguousarray(x_ref, dtype=np.float64), float(psi_rad),
+                self.schedule.weights(s), self._law, self._memory, self._out)
         if self._kernel is None:  # skip numba's per-call dispatch from the second call on
             self._kernel = compiled_entry(law_kernel, args)
         self.limited = self._kernel(*args)
-        return self._inputs.copy()
+        return self._out.inputs.copy()

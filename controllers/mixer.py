@@ -21,11 +21,13 @@ inputs were limited, so the controllers can stop their integrators (no wind-up).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
-__all__ = ["VIRTUAL_INPUTS", "Mixer", "MixResult", "actuator_limits", "mix_kernel"]
+__all__ = ["VIRTUAL_INPUTS", "MixResult", "Mixer", "MixerArrays", "actuator_limits",
+           "mix_kernel"]
 
 VIRTUAL_INPUTS = ("throttle_mean", "throttle_diff", "elevon_sym", "elevon_diff", "rudder_sym",
                   "rudder_diff")
@@ -46,6 +48,17 @@ def actuator_limits(model) -> tuple[np.ndarray, np.ndarray]:
     o = model.n_prop
     return (np.concatenate([np.zeros(o), model.surface_limits_rad[:, 0]]),
             np.concatenate([np.ones(o), model.surface_limits_rad[:, 1]]))
+
+
+class MixerArrays(NamedTuple):
+    """``mix_kernel``'s view of a ``Mixer`` (``Mixer.kernel_args()``)."""
+
+    matrix: np.ndarray  # (n_u, 6): per-actuator inputs = matrix @ virtual inputs
+    inverse: np.ndarray  # (6, n_u)
+    lower: np.ndarray  # (n_u,)
+    upper: np.ndarray  # (n_u,)
+    port: int  # index of the port throttle in the inputs
+    stbd: int  # index of the starboard throttle
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,20 +90,30 @@ class Mixer:
         """Per-actuator inputs -> the six virtual inputs (exact: the matrix is square)."""
         return np.linalg.solve(self.matrix, np.asarray(inputs, dtype=float))
 
+    def kernel_args(self) -> MixerArrays:
+        """The mixer as ``mix_kernel`` takes it (C-contiguous float64 arrays)."""
+        f64 = np.ascontiguousarray
+        return MixerArrays(f64(self.matrix, dtype=np.float64),
+                           f64(np.linalg.inv(self.matrix), dtype=np.float64),
+                           f64(self.lower, dtype=np.float64), f64(self.upper, dtype=np.float64),
+                           int(self.throttle_ports[0]), int(self.throttle_ports[1]))
+
     def mix(self, virtual) -> MixResult:
         """The virtual inputs -> per-actuator commands with the saturation handling of the
         module docstring (``mix_kernel``, which the compiled control law calls too)."""
         v = np.ascontiguousarray(virtual, dtype=np.float64)
         inputs, applied = np.empty(self.matrix.shape[0]), np.empty(6)
-        mix_kernel(v, self.matrix, np.linalg.inv(self.matrix), self.lower, self.upper,
-                   self.throttle_ports[0], self.throttle_ports[1], inputs, applied)
+        mix_kernel(v, self.kernel_args(), inputs, applied)
         return MixResult(inputs, applied, np.abs(applied - v) > 1e-9)
 
 
 @nb.njit(cache=True)
-def mix_kernel(v, matrix, inverse, lower, upper, port, stbd, inputs, applied):
-    """``Mixer.mix`` compiled: per-actuator ``inputs`` and the ``applied`` virtual inputs;
-    returns True when any virtual input was limited."""
+def mix_kernel(v, mixer, inputs, applied):
+    """``Mixer.mix`` compiled: per-actuator ``inputs`` and the ``applied`` virtual inputs
+    of the virtual inputs ``v`` (6,) through ``mixer`` (a ``MixerArrays``); returns True
+    when any virtual input was limited."""
+    matrix, inverse, lower, upper = mixer.matrix, mixer.inverse, mixer.lower, mixer.upper
+    port, stbd = mixer.port, mixer.stbd
     nu = matrix.shape[0]
     for r in range(nu):
         acc = 0.0

@@ -121,7 +121,8 @@ def test_hover_controller_holds_the_trim_and_rejects_an_offset(model, hover_sche
 def test_compiled_flight_reference_matches_the_quaternion_algebra():
     """``_reference_kernel`` against twing_sim.plant.quaternion: nlerp of the trims, then yaw(psi)
     (x) q; the track point slides along the heading to the vehicle's along-track position."""
-    from controllers.flight import _reference_kernel
+    from controllers.design import Blend
+    from controllers.flight import TrackTarget, _reference_kernel
     from twing_sim.plant.quaternion import quat_from_axis_angle, quat_multiply
 
     rng = np.random.default_rng(0)
@@ -130,7 +131,7 @@ def test_compiled_flight_reference_matches_the_quaternion_algebra():
     for psi, w in ((0.7, 0.3), (-2.5, 0.9)):
         x, tp = rng.normal(size=13), rng.normal(size=3)
         tp0, out = tp.copy(), np.empty(13)
-        _reference_kernel(quats, 0, 1, w, psi, 20.0, -30.0, x, tp, out)
+        _reference_kernel(quats, Blend(0, 1, w), TrackTarget(psi, 20.0, -30.0), x, tp, out)
         q1 = quats[1] if quats[0] @ quats[1] >= 0 else -quats[1]
         q = (1 - w) * quats[0] + w * q1
         q /= np.linalg.norm(q)
