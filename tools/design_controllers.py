@@ -63,7 +63,8 @@ def main() -> int:
         "",
         "Made by `python tools/design_controllers.py` from the cached medium-grid database",
         f"(`{Path(db).name}`). The gains are designed, not tuned by hand: each design point",
-        "is a trim of the plant (`sim.trim`), its numerical linearisation (12-state error",
+        "is a trim of the plant (`twing_sim.sim.trim`), its numerical linearisation "
+        "(12-state error",
         "dynamics in the path frame) written in the mixer's six virtual inputs and augmented",
         "with the actuator lags (engine 0.15 s, servos 8 Hz) and the position integrators, and",
         "an LQR (`control.lqr`) with Bryson weights (`controllers/design.py`: `HoverWeights`,",
