@@ -149,6 +149,7 @@ class PlantModel:
         return self.surface_names.index(name)
 
     def derivative(self, x, u, wind_ned_mps=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """f(x, u): the Simulator's stage derivative (class docstring for the shapes)."""
         xs = np.asarray(x, dtype=np.float64)
         single = xs.ndim == 1
         x2 = np.ascontiguousarray(xs.reshape(-1, STATE_SIZE))
