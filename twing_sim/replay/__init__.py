@@ -1,4 +1,4 @@
-"""rerun replay of flights: the only part of twing-sim that imports rerun.
+"""rerun replay of flights: the only part of twing-sim that uses rerun (in ``recording``).
 
 Modules: ``recording`` (flight log -> ``.rrd``, live recording, reading ``.rrd`` back),
 ``model`` (what the viewer draws: geometry, slipstream, loads). The recording's names load on
