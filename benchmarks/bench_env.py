@@ -21,7 +21,7 @@ import numba as nb
 import numpy as np
 from _timing import seconds_per_call
 
-import twing_sim  # noqa: F401  (registers the ids)
+import twing_sim.envs  # noqa: F401  (registers the ids: gymnasium 1.x loads no plugins)
 from twing_sim.database import cache as aero_cache
 
 

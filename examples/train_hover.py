@@ -22,7 +22,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-import twing_sim  # noqa: F401  (registers the ids)
+import twing_sim.envs  # noqa: F401  (registers the ids: gymnasium 1.x loads no plugins)
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 

@@ -1,9 +1,15 @@
 """twing-sim: plant model of a twin-engine tail-sitter UAV.
 
-Kept light: importing ``twing_sim`` loads nothing heavy; ``twing_sim.vehicle`` reads vehicle files.
-``Simulator``, ``Commands`` and ``State`` (:mod:`twing_sim.sim.simulator`) load on first access.
-With gymnasium installed, importing ``twing_sim`` registers the envs' ids (``twing_sim.envs``:
-string entry points; only gymnasium itself is imported).
+Importing ``twing_sim`` loads nothing heavy (no numba, gymnasium, rerun or matplotlib): the
+public names load on first access (PEP 562):
+
+- ``Simulator``, ``Commands``, ``State``: :mod:`twing_sim.sim.simulator`
+- ``load_vehicle``: :mod:`twing_sim.vehicle.model`
+- ``AeroTables``: :mod:`twing_sim.database.lookup`
+- ``run_scenario``: :mod:`scenarios.runner`
+
+The Gymnasium envs register when :mod:`twing_sim.envs` is imported; in a fresh interpreter
+``gymnasium.make("twing_sim.envs:twing_sim/Hover-v0")`` does that import itself.
 """
 
 from typing import Any
@@ -11,24 +17,21 @@ from typing import Any
 __version__ = "0.1.0"
 
 _LAZY = {"Simulator": "twing_sim.sim.simulator", "Commands": "twing_sim.sim.simulator",
-         "State": "twing_sim.sim.simulator"}
+         "State": "twing_sim.sim.simulator", "load_vehicle": "twing_sim.vehicle.model",
+         "AeroTables": "twing_sim.database.lookup", "run_scenario": "scenarios.runner"}
+
+__all__ = ["__version__", *_LAZY]
 
 
 def __getattr__(name: str) -> Any:  # PEP 562 lazy exports
     if name in _LAZY:
         import importlib
 
-        return getattr(importlib.import_module(_LAZY[name]), name)
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value  # later accesses skip __getattr__
+        return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _register_gymnasium_envs() -> None:
-    import importlib.util
-
-    if importlib.util.find_spec("gymnasium") is not None:
-        from twing_sim.envs import register_envs
-
-        register_envs()
-
-
-_register_gymnasium_envs()
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})

@@ -3,10 +3,19 @@
 :class:`~twing_sim.envs.transition.TransitionEnv`) and vectorised over one batched
 Simulator (:class:`~twing_sim.envs.vector.TwingVectorEnv`, their ``vector_entry_point``).
 
-Registered, with string entry points (nothing heavy imported), when ``twing_sim`` is
-imported and gymnasium is installed, or by ``gymnasium.make("twing_sim.envs:twing_sim/
-Hover-v0")`` without a prior import. Observation, action and reward: ``HoverEnv``'s
-docstring.
+Registered (string entry points: nothing heavy imported) when this package is imported.
+Gymnasium 1.x loads no entry-point plugins (the ``gymnasium.envs`` entry-point group of gym
+0.2x was removed for 1.0), so in a fresh interpreter either import it first::
+
+    import gymnasium, twing_sim.envs
+    env = gymnasium.make("twing_sim/Hover-v0")
+
+or name the module in the id, which gymnasium imports before the registry lookup::
+
+    env = gymnasium.make("twing_sim.envs:twing_sim/Hover-v0")   # also gymnasium.make_vec
+
+``import twing_sim`` alone registers nothing (it loads no gymnasium). Observation, action and
+reward: ``HoverEnv``'s docstring.
 """
 
 from __future__ import annotations

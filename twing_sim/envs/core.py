@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -24,6 +25,76 @@ from twing_sim.sim.simulator import compiled_entry
 GRAVITY_MPS2 = 9.80665
 ACTION_MODES = ("actuators", "rates")
 METRICS = ("position_error_m", "velocity_error_mps", "height_m", "rate_radps")
+
+
+# --------------------------------------------------------------------------- kernel records
+class TaskArgs(NamedTuple):
+    """``Task`` for the kernels (s, s, s, s, m/s)."""
+
+    hover_s: float
+    accel_s: float
+    cruise_s: float
+    decel_s: float
+    cruise_speed_mps: float
+
+
+class LimitArgs(NamedTuple):
+    """``Limits`` for the kernels (m, m, rad/s, m/s)."""
+
+    min_height_m: float
+    max_position_error_m: float
+    max_rate_radps: float
+    max_speed_error_mps: float
+
+
+class CommandParams(NamedTuple):
+    """What maps actions to commands: ``mode`` (index in ``ACTION_MODES``), surface range
+    mid and half width (n_surf,) rad, rate demand ``rate_max`` rad/s per unit action, rate
+    loop gain ``k_rate`` 1/s, ``inertia`` (3, 3) kg m^2, ``alloc`` (n_prop + n_surf, 3)."""
+
+    mode: int
+    surf_mid: np.ndarray
+    surf_half: np.ndarray
+    rate_max: float
+    k_rate: float
+    inertia: np.ndarray
+    alloc: np.ndarray
+
+
+class CommandOut(NamedTuple):
+    """The commands written: throttle (N, n_prop), surfaces (N, n_surf) rad."""
+
+    throttle: np.ndarray
+    surfaces: np.ndarray
+
+
+class ObserveParams(NamedTuple):
+    """The task, the limits, the ground (NED z, m) and the surfaces' half range (rad)."""
+
+    task: TaskArgs
+    limits: LimitArgs
+    ground_z: float
+    surf_half: np.ndarray
+
+
+class PlantView(NamedTuple):
+    """The sub-envs' live arrays: state x (N, 13), effective throttle (N, n_prop), surface
+    deflection (N, n_surf) rad, episode time t_s (N,) and reference origin (N, 3) NED m."""
+
+    x: np.ndarray
+    thr: np.ndarray
+    defl: np.ndarray
+    t_s: np.ndarray
+    origin: np.ndarray
+
+
+class ObserveOut(NamedTuple):
+    """Observation (N, 21 + n_prop + n_surf), reward (N,), terminated (N,), metrics (N, 4)."""
+
+    obs: np.ndarray
+    reward: np.ndarray
+    terminated: np.ndarray
+    metrics: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -41,9 +112,9 @@ class Task:
     decel_s: float = 1.0
     cruise_speed_mps: float = 0.0
 
-    def kernel_args(self) -> tuple:
-        return (self.hover_s, self.accel_s, self.cruise_s, self.decel_s,
-                self.cruise_speed_mps)
+    def kernel_args(self) -> TaskArgs:
+        return TaskArgs(float(self.hover_s), float(self.accel_s), float(self.cruise_s),
+                        float(self.decel_s), float(self.cruise_speed_mps))
 
 
 @dataclass(frozen=True)
@@ -56,6 +127,10 @@ class Limits:
     max_position_error_m: float = 20.0
     max_rate_radps: float = 15.0
     max_speed_error_mps: float = 30.0
+
+    def kernel_args(self) -> LimitArgs:
+        return LimitArgs(float(self.min_height_m), float(self.max_position_error_m),
+                         float(self.max_rate_radps), float(self.max_speed_error_mps))
 
 
 @dataclass(frozen=True)
@@ -110,13 +185,16 @@ def _reference(t, hover_s, accel_s, cruise_s, decel_s, v_c):
 
 
 @nb.njit(cache=True)
-def commands_kernel(mode, action, x, surf_mid, surf_half, rate_max, k_rate, inertia, alloc,
-                    throttle, surfaces):
+def commands_kernel(params, action, x, out):
     """Actions (N, k) in [-1, 1] (clipped) to throttle (N, n_prop) and surfaces (N, n_surf).
     mode 0 (actuators): throttle (a + 1) / 2, surface mid + half a. mode 1 (rates): body rate
     demand rate_max a[0:3], collective (a[3] + 1) / 2; the rate loop asks the moment
     J k_rate (ω_demand - ω) and ``alloc`` (n_prop + n_surf, 3) maps it to actuator
-    increments (least squares on the hover control effectiveness)."""
+    increments (least squares on the hover control effectiveness). ``params`` a
+    ``CommandParams``, x the state (N, 13), ``out`` a ``CommandOut``."""
+    mode, surf_mid, surf_half = params.mode, params.surf_mid, params.surf_half
+    rate_max, k_rate, inertia, alloc = params.rate_max, params.k_rate, params.inertia, params.alloc
+    throttle, surfaces = out.throttle, out.surfaces
     n_prop, n_surf = throttle.shape[1], surfaces.shape[1]
     for i in range(x.shape[0]):
         if mode == 0:
@@ -144,14 +222,17 @@ def commands_kernel(mode, action, x, surf_mid, surf_half, rate_max, k_rate, iner
 
 
 @nb.njit(cache=True)
-def observe_kernel(x, thr, defl, t_s, origin, task, limits, ground_z, surf_half, obs, reward,
-                   terminated, metrics):
+def observe_kernel(plant, params, out):
     """Observation (N, 21 + n_prop + n_surf), reward (N,), terminated (N,) and metrics
     (N, 4): position error
     norm m, velocity error norm m/s, height above ground m, |ω| rad/s. See the env
-    docstrings for the layout and the reward."""
-    hover_s, accel_s, cruise_s, decel_s, v_c = task
-    min_h, max_e, max_w, max_v = limits
+    docstrings for the layout and the reward. ``plant`` a ``PlantView``, ``params`` an
+    ``ObserveParams``, ``out`` an ``ObserveOut``."""
+    x, thr, defl, t_s, origin = plant.x, plant.thr, plant.defl, plant.t_s, plant.origin
+    obs, reward, terminated, metrics = out.obs, out.reward, out.terminated, out.metrics
+    hover_s, accel_s, cruise_s, decel_s, v_c = params.task
+    min_h, max_e, max_w, max_v = params.limits
+    ground_z, surf_half = params.ground_z, params.surf_half
     n_prop, n_act = thr.shape[1], thr.shape[1] + defl.shape[1]
     for i in range(x.shape[0]):
         pn, vn = _reference(t_s[i], hover_s, accel_s, cruise_s, decel_s, v_c)
@@ -240,9 +321,10 @@ class EnvCore:
         self.metrics = np.zeros((self.n, 4))
         self.throttle, self.surfaces = np.zeros((self.n, sim.n_prop)), np.zeros((self.n,
                                                                               sim.n_surf))
-        self._task_args = task.kernel_args()
-        self._limit_args = (limits.min_height_m, limits.max_position_error_m,
-                            limits.max_rate_radps, limits.max_speed_error_mps)
+        self._cmd_params = CommandParams(self.mode, self.surf_mid, self.surf_half, self.rate_max,
+                                         self.k_rate, self.inertia, self.alloc)
+        self._obs_params = ObserveParams(task.kernel_args(), limits.kernel_args(),
+                                         float(self.ground_z), self.surf_half)
 
     # ----------------------------------------------------------------- set-up
     def _hover_loads(self, throttle, surfaces):
@@ -315,13 +397,13 @@ class EnvCore:
         """Cache the kernels' argument tuples and compiled entries (the simulator's arrays
         are only replaced by ``Simulator.reset``, which precedes ``reset_envs``)."""
         sim = self.sim
-        self._cmd_tail = (sim.state_array, self.surf_mid, self.surf_half, self.rate_max,
-                          self.k_rate, self.inertia, self.alloc, self.throttle, self.surfaces)
-        self._cmd = compiled_entry(commands_kernel, (self.mode, np.zeros((self.n,
-                                   self.n_action))) + self._cmd_tail)
-        self._obs_args = (sim.state_array, sim.throttle_array, sim.deflection_array, self.t_s,
-                          self.origin, self._task_args, self._limit_args, self.ground_z,
-                          self.surf_half, self.obs, self.reward, self.terminated, self.metrics)
+        self._state = sim.state_array
+        self._cmd_out = CommandOut(self.throttle, self.surfaces)
+        self._cmd = compiled_entry(commands_kernel, (self._cmd_params, np.zeros(
+            (self.n, self.n_action)), self._state, self._cmd_out))
+        self._obs_args = (PlantView(sim.state_array, sim.throttle_array, sim.deflection_array,
+                                    self.t_s, self.origin), self._obs_params,
+                          ObserveOut(self.obs, self.reward, self.terminated, self.metrics))
         self._obs = compiled_entry(observe_kernel, self._obs_args)
 
     def observe(self) -> None:
@@ -333,7 +415,7 @@ class EnvCore:
         a = np.ascontiguousarray(actions, dtype=np.float64)
         if a.shape != (self.n, self.n_action):
             raise ValueError(f"actions: shape {a.shape}, expected {(self.n, self.n_action)}")
-        self._cmd(self.mode, a, *self._cmd_tail)
+        self._cmd(self._cmd_params, a, self._state, self._cmd_out)
         self.sim.step_arrays(self.throttle, self.surfaces, self.frame_skip)
         self.t_s += self.dt_s
         self._obs(*self._obs_args)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import twing_sim
+import twing_sim.envs  # noqa: F401  (registers the ids)
 from twing_sim.database import cache as aero_cache
 from twing_sim.envs.vector import TwingVectorEnv
 
@@ -57,20 +57,27 @@ def _episode(env, seed, policy):
     return total, terminated, info
 
 
-def test_registered_on_import_and_light():
+def test_registered_by_importing_the_envs():
+    """``import twing_sim.envs`` registers the ids with string entry points (nothing heavy
+    imported); ``import twing_sim`` registers nothing and loads no gymnasium."""
     assert set(IDS) <= set(gym.registry)
     spec = gym.spec("twing_sim/Hover-v0")
     assert isinstance(spec.entry_point, str) and isinstance(spec.vector_entry_point, str)
-    code = ("import sys, twing_sim; assert 'numba' not in sys.modules; "
+    code = ("import sys, twing_sim.envs; assert 'numba' not in sys.modules; "
             "assert 'twing_sim.sim.simulator' not in sys.modules; import gymnasium; "
             "assert 'twing_sim/Transition-v0' in gymnasium.registry")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_make_with_module_prefix_without_prior_import(db):
+    """gymnasium 1.x loads no entry-point plugins: in a fresh interpreter the id needs the
+    module prefix (gymnasium imports ``twing_sim.envs``, which registers the ids)."""
     code = ("import gymnasium, sys; assert 'twing_sim' not in sys.modules; "
+            "assert 'twing_sim/Hover-v0' not in gymnasium.registry; "
             f"env = gymnasium.make('twing_sim.envs:twing_sim/Hover-v0', database={str(db)!r});"
-            "o, _ = env.reset(seed=0); assert o.shape == (27,)")
+            "o, _ = env.reset(seed=0); assert o.shape == (27,); "
+            f"venv = gymnasium.make_vec('twing_sim.envs:twing_sim/Transition-v0', num_envs=2, "
+            f"database={str(db)!r}); o, _ = venv.reset(seed=0); assert o.shape == (2, 27)")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
