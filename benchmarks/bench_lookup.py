@@ -43,7 +43,7 @@ def _compiled_loop(tables, V, a, b, t, p, q, r, defl, td, ratio, counter, f, m, 
 
 def _synthetic(folder: Path) -> Path:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from tests.twing_sim.database import test_lookup as gen  # the schema's synthetic generator
+    from tests.helpers.synthetic_database import LinearField, write_synthetic_db
 
     grids = {  # Table 4's ranges, 15 deg (low) and 5 deg (high) steps: 7,605 + 4,095 nodes
         "low": (np.arange(-10.0, 71.0, 10.0) * FT, np.arange(-90.0, 91.0, 15.0) * D,
@@ -51,7 +51,7 @@ def _synthetic(folder: Path) -> Path:
         "high": (np.arange(70.0, 191.0, 20.0) * FT, np.arange(-10.0, 31.0, 5.0) * D,
                  np.arange(-30.0, 31.0, 5.0) * D, np.array([0, 0.15, 0.4, 0.7, 1.0])),
     }
-    return gen.write_synthetic_db(folder / "bench_db.nc", gen.LinearField(), grids=grids)
+    return write_synthetic_db(folder / "bench_db.nc", LinearField(), grids=grids)
 
 
 def _inputs(tab: AeroTables, n: int, seed: int = 0):

@@ -2,7 +2,7 @@
 
 Modules: ``recording`` (flight log -> ``.rrd``, live recording, reading ``.rrd`` back),
 ``model`` (what the viewer draws: geometry, slipstream, loads). The recording's names load on
-first access, so ``import twing_sim.replay.model`` does not import rerun.
+first access, so ``import twing_sim.replay.model`` leaves rerun unloaded.
 """
 
 from typing import Any

@@ -39,14 +39,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from aero.geometry import LiftingSurface
 from aero.slipstream import contracted_radii, development_factor
 
-__all__ = ["ControlPart", "MeshPart", "VehicleModel", "euler_zyx_deg", "ned_to_enu",
-           "quat_body_to_enu_xyzw", "vehicle_model", "wxyz_to_xyzw"]
+__all__ = ["ControlPart", "MeshPart", "PropellerThrust", "VehicleModel", "euler_zyx_deg",
+           "ned_to_enu", "propeller_tables", "quat_body_to_enu_xyzw", "vehicle_model",
+           "wxyz_to_xyzw"]
 
 Q_ENU_FROM_NED = np.array([0.0, math.sqrt(0.5), math.sqrt(0.5), 0.0])
 _NOSE_FRACTION = 0.15
@@ -274,102 +274,69 @@ def vehicle_model(vehicle) -> VehicleModel:
 # --------------------------------------------------------------------------- thrust
 class PropellerThrust:
     """Each propeller's own force (body FRD, N) along a flight log, from an aero database's
-    ``prop_force_R`` tables (``docs/database_schema.md``).
+    ``prop_force_R`` tables (``docs/database_schema.md``), read by the plant's lookup.
 
-    Multilinear in (V, alpha, beta, throttle) of the regime the signed airspeed falls in
-    (the low one up to its top speed), each axis clamped to the table; propeller i is read
-    at its own effective throttle. The flight condition comes from the logged velocity,
+    One :class:`~twing_sim.database.lookup.AeroTables` per propeller (``propeller_tables``):
+    the database with that propeller's force and moment as the base loads, so the lookup
+    is the plant's (regimes, the blend across the V_top plane, clamping). Propeller i is
+    read at its own effective throttle. The flight condition comes from the logged velocity,
     wind and attitude (body air velocity R^T (v - wind)). Rates, differential-throttle and
-    control-surface effects on the propeller loads and the density ratio are left out: the
-    replay's thrust arrows are sea-level table values, the aero-force arrow is the plant's.
+    control-surface effects on the propeller loads (the database has none) and the density
+    ratio are left out: the replay's thrust arrows are the table's values at the file's
+    density, the aero-force arrow is the plant's.
     """
 
     def __init__(self, database_path) -> None:
         import xarray as xr  # noqa: PLC0415
 
-        with xr.open_dataset(database_path, engine="h5netcdf") as ds:
+        try:
+            ds = xr.open_dataset(database_path, engine="h5netcdf")
+        except Exception as exc:
+            raise ValueError(f"{database_path}: not a readable NetCDF aero database "
+                             f"({exc})") from exc
+        with ds:
             self.propellers = tuple(str(p) for p in ds["propeller"].values)
-            self._regimes = []
-            for reg in ("low", "high"):
-                axes = tuple(np.asarray(ds[f"{a}_{reg}"].values, dtype=np.float64)
-                             for a in ("V", "alpha", "beta", "throttle"))
-                force = np.asarray(ds[f"prop_force_{reg}"].transpose(
-                    "propeller", f"V_{reg}", f"alpha_{reg}", f"beta_{reg}", f"throttle_{reg}",
-                    "axis").values, dtype=np.float64)
-                self._regimes.append((axes, [np.ascontiguousarray(f) for f in force]))
-        self.V_top_mps = float(self._regimes[0][0][0][-1])
+            self.tables = tuple(propeller_tables(ds, p, source=str(database_path))
+                                for p in self.propellers)
 
     def force_body_N(self, velocity_ned_mps, wind_ned_mps, quat_body_to_ned_wxyz,
                      throttle_effective) -> np.ndarray:
         """(steps, 3), (steps, 3), (steps, 4), (steps, n_prop) -> (steps, n_prop, 3)."""
-        from twing_sim.database.lookup import flight_condition  # noqa: PLC0415
         from twing_sim.plant.quaternion import quat_rotate_inverse  # noqa: PLC0415
 
         air = quat_rotate_inverse(quat_body_to_ned_wxyz,
                                   np.asarray(velocity_ned_mps) - np.asarray(wind_ned_mps))
-        V, alpha, beta = flight_condition(np.ascontiguousarray(air))
+        air = np.ascontiguousarray(air, dtype=np.float64).reshape(-1, 3)
         thr = np.asarray(throttle_effective, dtype=np.float64)
-        if thr.shape[1] != len(self.propellers):
-            raise ValueError(f"throttle_effective has {thr.shape[1]} propellers, the database "
-                             f"{len(self.propellers)} ({self.propellers})")
-        out = np.zeros((len(V), len(self.propellers), 3))
-        for k, (axes, interps) in enumerate(self._regimes):
-            rows = V <= self.V_top_mps if k == 0 else V > self.V_top_mps
-            if not np.any(rows):
-                continue
-            pts = [np.clip(x[rows], a[0], a[-1]) for x, a in zip((V, alpha, beta), axes[:3],
-                                                                  strict=True)]
-            for i, table in enumerate(interps):
-                t = np.clip(thr[rows, i], axes[3][0], axes[3][-1])
-                out[rows, i] = multilinear4(axes, table, np.stack([*pts, t], axis=-1))
+        if thr.ndim != 2 or thr.shape != (len(air), len(self.propellers)):
+            raise ValueError(f"throttle_effective must be ({len(air)}, {len(self.propellers)}) "
+                             f"(steps, the database's propellers {self.propellers}), got "
+                             f"{thr.shape}")
+        out = np.zeros((len(air), len(self.propellers), 3))
+        omega = np.zeros((len(air), 3))
+        for i, tables in enumerate(self.tables):
+            out[:, i] = tables.forces(air, omega, thr[:, i:i + 1],
+                                      np.zeros((len(air), len(tables.controls))),
+                                      density_kgpm3=tables.density_kgpm3).force_body_N
         return out
 
 
-def multilinear4(axes, table: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Multilinear interpolation of ``table`` (n0, n1, n2, n3, k) on the four increasing
-    ``axes`` at ``points`` (m, 4) inside them (scipy's RegularGridInterpolator "linear",
-    compiled): (m, k)."""
-    out = np.empty((len(points), table.shape[-1]))
-    _multilinear4_kernel(*(np.ascontiguousarray(a, dtype=np.float64) for a in axes),
-                         table, np.ascontiguousarray(points, dtype=np.float64), out)
-    return out
+def propeller_tables(ds, propeller: str, source: str = "<dataset>"):
+    """An ``AeroTables`` of one propeller's own loads: the database ``ds`` (an
+    ``xarray.Dataset`` in the schema) restricted to ``propeller``, its ``prop_force_R`` and
+    ``prop_moment_R`` as the base loads, the rate and control terms zero (one control kept,
+    as the schema needs one). Its ``forces`` at the propeller's throttle, zero rates and
+    deflections, the file's density, is the propeller's force; ``rpm`` and ``power_W``
+    are the database's for that propeller."""
+    import xarray as xr  # noqa: PLC0415
 
+    from twing_sim.database.lookup import REGIMES, AeroTables  # noqa: PLC0415
 
-@numba.njit(cache=True)
-def _multilinear4_kernel(a0, a1, a2, a3, table, points, out):
-    axes = (a0, a1, a2, a3)
-    idx = np.empty(4, np.int64)
-    frac = np.empty(4)
-    for m in range(points.shape[0]):
-        for d in range(4):
-            ax = axes[d]
-            n = ax.shape[0]
-            if n == 1:
-                idx[d], frac[d] = 0, 0.0
-                continue
-            j = min(max(np.searchsorted(ax, points[m, d], side="right") - 1, 0), n - 2)
-            idx[d] = j
-            frac[d] = (points[m, d] - ax[j]) / (ax[j + 1] - ax[j])
-        for c in range(out.shape[1]):
-            out[m, c] = 0.0
-        for corner in range(16):
-            w = 1.0
-            i0, i1, i2, i3 = idx[0], idx[1], idx[2], idx[3]
-            for d in range(4):
-                bit = (corner >> d) & 1
-                if axes[d].shape[0] == 1:
-                    if bit:
-                        w = 0.0
-                    continue
-                w *= frac[d] if bit else 1.0 - frac[d]
-                if d == 0:
-                    i0 += bit
-                elif d == 1:
-                    i1 += bit
-                elif d == 2:
-                    i2 += bit
-                else:
-                    i3 += bit
-            if w != 0.0:
-                for c in range(out.shape[1]):
-                    out[m, c] += w * table[i0, i1, i2, i3, c]
+    one = ds.sel(propeller=[propeller]).isel(control=[0])
+    loads = {}
+    for reg in REGIMES:
+        loads[f"force_viscous_{reg}"] = one[f"prop_force_{reg}"].isel(propeller=0, drop=True)
+        loads[f"moment_viscous_{reg}"] = one[f"prop_moment_{reg}"].isel(propeller=0, drop=True)
+        for name in ("rate_dforce", "rate_dmoment", "control_dforce", "control_dmoment"):
+            loads[f"{name}_{reg}"] = xr.zeros_like(one[f"{name}_{reg}"])
+    return AeroTables.from_dataset(one.assign(loads), source=f"{source} ({propeller})")

@@ -20,9 +20,9 @@ NED -> ENU conversion and the xyzw quaternion order):
   rotates them about their hinge by the logged deflection, ``world/vehicle/propellers/<p>``
   discs, ``world/vehicle/slipstreams/<p>`` tubes, ``world/vehicle/aero_force`` (arrow from
   the CG) and ``world/vehicle/thrust/<p>`` (arrow from the disc; only with a database, see
-  ``replay_model.PropellerThrust``). Forces are drawn at ``force_scale_m_per_N`` =
-  half the vehicle's size per weight; ``world/wind`` the wind at the vehicle (ENU) at
-  ``WIND_SCALE_M_PER_MPS``.
+  ``model.PropellerThrust``: the plant's lookup of each propeller's force). Forces are drawn
+  at ``force_scale_m_per_N`` = half the vehicle's size per weight; ``world/wind`` the wind
+  at the vehicle (ENU) at ``WIND_SCALE_M_PER_MPS``.
 - ``world/trajectory``: the path flown so far (ENU), a line strip per keyframe
   (every ``TRAIL_PERIOD_S`` of sim time and at the end of each live append), at most
   ``TRAIL_POINTS`` points (evenly thinned, the latest point always kept).

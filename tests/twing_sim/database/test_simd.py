@@ -59,10 +59,10 @@ def test_rejects_wrong_array_kinds():
 
 
 def test_aero_tables_rows_padded_and_line_aligned(tmp_path):
-    from tests.twing_sim.database import test_lookup as gen
+    from tests.helpers.synthetic_database import LinearField, write_synthetic_db
     from twing_sim.database.lookup import AeroTables
 
-    path = gen.write_synthetic_db(tmp_path / "t.nc", gen.LinearField())
+    path = write_synthetic_db(tmp_path / "t.nc", LinearField())
     tab = AeroTables.load(path)
     channels = 30 + 2 * len(tab.propellers) + 6 * len(tab.controls) * tab.deflection_rad.size
     for d in tab.data.values():

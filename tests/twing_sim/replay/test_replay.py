@@ -15,6 +15,7 @@ import pytest
 import xarray as xr
 from scipy.spatial.transform import Rotation
 
+from tests.helpers.synthetic_database import SmoothField
 from twing_sim.database import cache as aero_cache
 from twing_sim.replay.model import (
     PropellerThrust,
@@ -286,22 +287,88 @@ def test_simulator_log_start_is_the_tail(db):
             np.testing.assert_array_equal(part[key], a[start:], err_msg=f"{key} from {start}")
 
 
-def test_multilinear4_equals_scipy():
-    """The replay's compiled thrust interpolation against scipy's RegularGridInterpolator
-    (method "linear") on random non-uniform axes, a singleton axis included."""
+class _PropellerField(SmoothField):
+    """SmoothField whose propellers carry its nonlinear base force (port 1x, starboard 0.5x):
+    the two regimes' grids on the V_top plane differ, so their interpolations there do."""
+
+    def prop_force(self, V, a, b, t):
+        f = self.base(V, a, b, t)[..., :3]
+        return np.stack([f, 0.5 * f])
+
+
+def _plant_loads(tables, air, throttle):
+    """The plant's lookup (AeroTables.forces) at zero rates and deflections, file density."""
+    n = len(air)
+    return tables.forces(air, np.zeros((n, 3)), throttle, np.zeros((n, len(tables.controls))),
+                         density_kgpm3=tables.density_kgpm3)
+
+
+def test_thrust_is_the_plant_lookup_at_logged_points(db, flight, tmp_path):
+    """At the logged flight conditions of a take-off, the replay's thrust equals the plant's
+    lookup of the same table, bit for bit: a copy of the test database whose propeller
+    force is (rpm, power, 0) gives, through PropellerThrust, the rpm and power that the
+    simulator's AeroTables.forces returns there (equal throttles: the plant reads the
+    mean)."""
+    sim, parquet = flight
+    v = vehicle_log(load_log(parquet)[0])
+    with xr.open_dataset(db, engine="h5netcdf") as ds:
+        ds = ds.load()
+    for reg in ("low", "high"):
+        rpm, power = ds[f"prop_rpm_{reg}"], ds[f"prop_power_{reg}"]
+        ds[f"prop_force_{reg}"] = xr.concat([rpm, power, xr.zeros_like(rpm)],
+                                            dim="axis").transpose(*ds[f"prop_force_{reg}"].dims)
+    ds.to_netcdf(tmp_path / "rpm_as_force.nc", engine="h5netcdf")
+    thr = v["throttle_effective"]
+    assert np.array_equal(thr[:, 0], thr[:, 1]) and np.ptp(thr[:, 0]) > 0.1  # spin-up
+    f = PropellerThrust(tmp_path / "rpm_as_force.nc").force_body_N(
+        v["velocity_ned_mps"], v["wind_ned_mps"], v["quat_body_to_ned_wxyz"], thr)
+    from twing_sim.plant.quaternion import quat_rotate_inverse
+
+    air = quat_rotate_inverse(v["quat_body_to_ned_wxyz"], v["velocity_ned_mps"]
+                              - v["wind_ned_mps"])
+    ref = _plant_loads(sim.tables, air, thr)
+    np.testing.assert_array_equal(f[:, :, 0], ref.rpm)
+    np.testing.assert_array_equal(f[:, :, 1], ref.power_W)
+    assert np.all(f[:, :, 2] == 0.0) and np.ptp(air[:, 0]) > 0.5  # it did move
+
+
+def test_thrust_in_the_regime_blend_is_the_plant_lookup(tmp_path):
+    """Below, across and above the V_top plane (in the blend over the high table's first
+    speed cell), at angles between nodes where the two regimes' grids differ, each
+    propeller's thrust at its own throttle equals the plant's lookup there (AeroTables of
+    the same field at that throttle on both engines), and it is continuous at V_top; the
+    high table alone (the replay's former reading, no blend) is off by more than 1 %."""
     from scipy.interpolate import RegularGridInterpolator
 
-    from twing_sim.replay.model import multilinear4
+    from tests.helpers.synthetic_database import GRIDS, write_synthetic_db
+    from twing_sim.database.lookup import AeroTables, velocity_from_flight_condition
 
-    rng = np.random.default_rng(0)
-    axes = [np.sort(rng.uniform(size=n)) for n in (5, 4, 3, 6)]
-    table = rng.normal(size=(5, 4, 3, 6, 3))
-    pts = np.stack([rng.uniform(a[0], a[-1], size=500) for a in axes], -1)
-    pts[:5] = [a[-1] for a in axes]  # the far corner
-    np.testing.assert_allclose(multilinear4(axes, table, pts),
-                               RegularGridInterpolator(axes, table)(pts), atol=1e-13)
-    one = [axes[0], axes[1], np.array([0.5]), axes[3]]
-    pts[:, 2] = 0.5
-    flat = RegularGridInterpolator([axes[0], axes[1], axes[3]], table[:, :, 0])
-    np.testing.assert_allclose(multilinear4(one, table[:, :, :1], pts),
-                               flat(pts[:, [0, 1, 3]]), atol=1e-13)
+    field = _PropellerField()
+    path = write_synthetic_db(tmp_path / "props.nc", field)
+    tables = AeroTables.load(path)
+    v_top, v1 = GRIDS["high"][0][0], GRIDS["high"][0][1]
+    speeds = np.array([0.5 * v_top, v_top - 1e-9, v_top, v_top + 1e-9, v_top + 0.3 * (v1 - v_top),
+                       0.5 * (v_top + v1), 0.5 * (v1 + GRIDS["high"][0][2])])
+    alpha, beta = np.radians(25.0), np.radians(-4.0)  # low nodes 10, 30; high 20, 30 deg
+    air = velocity_from_flight_condition(speeds, np.full(7, alpha), np.full(7, beta))
+    q = np.tile([np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0], (7, 1))  # nose up: air NED = R air
+    from twing_sim.plant.quaternion import quat_rotate
+
+    vel_ned = quat_rotate(q, air)
+    thr = np.tile([0.3, 0.8], (7, 1))
+    f = PropellerThrust(path).force_body_N(vel_ned, np.zeros((7, 3)), q, thr)
+    for i, scale in enumerate((1.0, 0.5)):
+        ref = _plant_loads(tables, air, np.repeat(thr[:, i:i + 1], 2, 1)).force_body_N
+        np.testing.assert_allclose(f[:, i], scale * ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(f[1, 0], f[3, 0], rtol=1e-9)  # continuous across V_top
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        high = RegularGridInterpolator(GRIDS["high"], ds["prop_force_high"].isel(
+            propeller=0).values)([speeds[4], alpha, beta, 0.3])[0]
+    assert np.linalg.norm(high - f[4, 0]) > 0.01 * np.linalg.norm(f[4, 0])
+
+
+def test_thrust_rejects_a_throttle_of_the_wrong_shape(db):
+    thrust = PropellerThrust(db)
+    with pytest.raises(ValueError, match="throttle_effective must be"):
+        thrust.force_body_N(np.zeros((2, 3)), np.zeros((2, 3)), np.tile([1.0, 0, 0, 0], (2, 1)),
+                            np.zeros((2, 3)))
