@@ -272,6 +272,9 @@ def vehicle_model(vehicle) -> VehicleModel:
 
 
 # --------------------------------------------------------------------------- thrust
+_PROPELLER_TABLE_VARS = ("prop_", "rate_d", "control_d")  # + the coordinates
+
+
 class PropellerThrust:
     """Each propeller's own force (body FRD, N) along a flight log, from an aero database's
     ``prop_force_R`` tables (``docs/database_schema.md``), read by the plant's lookup.
@@ -295,6 +298,10 @@ class PropellerThrust:
             raise ValueError(f"{database_path}: not a readable NetCDF aero database "
                              f"({exc})") from exc
         with ds:
+            ds = ds.drop_vars([v for v in ds.data_vars if not v.startswith(_PROPELLER_TABLE_VARS)])
+            for name in ds.data_vars:  # the tables it reads, once from the file
+                if name.startswith("prop_"):
+                    ds[name] = ds[name].load()
             self.propellers = tuple(str(p) for p in ds["propeller"].values)
             self.tables = tuple(propeller_tables(ds, p, source=str(database_path))
                                 for p in self.propellers)
@@ -338,5 +345,6 @@ def propeller_tables(ds, propeller: str, source: str = "<dataset>"):
         loads[f"force_viscous_{reg}"] = one[f"prop_force_{reg}"].isel(propeller=0, drop=True)
         loads[f"moment_viscous_{reg}"] = one[f"prop_moment_{reg}"].isel(propeller=0, drop=True)
         for name in ("rate_dforce", "rate_dmoment", "control_dforce", "control_dmoment"):
-            loads[f"{name}_{reg}"] = xr.zeros_like(one[f"{name}_{reg}"])
+            var = one[f"{name}_{reg}"]  # zeros of its shape (its values are never read)
+            loads[f"{name}_{reg}"] = xr.Variable(var.dims, np.zeros(var.shape))
     return AeroTables.from_dataset(one.assign(loads), source=f"{source} ({propeller})")
