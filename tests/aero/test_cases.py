@@ -29,11 +29,6 @@ HOVER = FlightCondition(20 * FT, np.radians(90.0), 0.0, 0.57)
 
 
 @pytest.fixture(scope="module")
-def twing():
-    return load_vehicle("twing")
-
-
-@pytest.fixture(scope="module")
 def table3(twing):
     return {g: solve_condition(twing.aero, HOVER, CaseSettings(grid=g))
             for g in ("coarse", "medium", "fine")}

@@ -37,7 +37,6 @@ from aero.database import (
 from aero.envelope import mirror_map, plan
 from twing_sim.cli import main
 from twing_sim.database import cache as aero_cache
-from twing_sim.vehicle.model import load_vehicle
 from twing_sim.vehicle.validation import ConfigError
 
 FT = 0.3048
@@ -62,19 +61,8 @@ CLI = [sys.executable, "-m", "twing_sim.cli"]
 
 # --------------------------------------------------------------------------- fixtures
 @pytest.fixture(scope="module")
-def aero_test_database() -> Path:
-    """Path of the cached test database (the fixture the plant tests can copy)."""
-    return aero_cache.test_database()
-
-
-@pytest.fixture(scope="module")
-def test_ds(aero_test_database):
-    return open_database(aero_test_database)
-
-
-@pytest.fixture(scope="module")
-def twing():
-    return load_vehicle("twing")
+def test_ds(database):
+    return open_database(database)
 
 
 @pytest.fixture(scope="module")

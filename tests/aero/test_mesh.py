@@ -10,11 +10,6 @@ from aero.mesh import NAMED_GRIDS, Grid, SlipstreamEdge, build_mesh
 from twing_sim.vehicle.model import load_vehicle
 
 
-@pytest.fixture(scope="module")
-def twing():
-    return load_vehicle("twing")
-
-
 def _edges(radius):
     return (SlipstreamEdge(0.607, 0.0, radius), SlipstreamEdge(-0.607, 0.0, radius))
 

@@ -24,7 +24,7 @@ from scipy.optimize import brentq
 from aero import propeller as P
 from aero import vortex_ring
 from aero.geometry import Rotation
-from twing_sim.vehicle.model import load_propeller, load_vehicle
+from twing_sim.vehicle.model import load_propeller
 
 DATA = Path(__file__).parent / "data"
 G0 = 9.80665
@@ -47,11 +47,6 @@ def apc():
     v = data["J"] * n * prop.diameter_m
     sol = P.solve(model, np.c_[v, 0 * v, 0 * v], rpm=data["rpm"])
     return data, sol
-
-
-@pytest.fixture(scope="module")
-def twing():
-    return load_vehicle("twing")
 
 
 @pytest.fixture(scope="module")

@@ -31,8 +31,8 @@ from twing_sim.vehicle.model import load_vehicle
 
 
 @pytest.fixture(scope="module")
-def model():
-    return PlantModel.from_parts(load_vehicle("twing"), AeroTables.load(aero_cache.test_database()))
+def model(twing, database):
+    return PlantModel.from_parts(twing, AeroTables.load(database))
 
 
 @pytest.fixture(scope="module")

@@ -16,16 +16,10 @@ import pytest
 from scenarios.runner import run_scenario
 from scenarios.spec import list_scenarios, load_scenario
 from twing_sim.cli import main
-from twing_sim.database import cache as aero_cache
 from twing_sim.vehicle.validation import ConfigError
 
 SHIPPED = ["cruise-turn", "hover-crosswind", "hover-elevon-stuck", "hover-engine-out",
            "hover-gusts", "takeoff-hover-land", "transition-out-and-back"]
-
-
-@pytest.fixture(scope="module")
-def database():
-    return aero_cache.test_database()
 
 
 def test_shipped_scenarios_load():
@@ -41,9 +35,7 @@ def test_scenario_passes(name, database):
     failed = {k: m for k, m in r.metrics.items() if not m.passed}
     assert r.passed, failed
     assert r.record.diverged is None
-    # >= 50x on a quiet machine (benchmarks/bench_scenarios.py, README); lenient here, where
-    # the test run shares the cores
-    assert r.realtime_factor > 10.0
+    # the real-time factor (>= 50x): benchmarks/bench_scenarios.py, not a wall-clock test here
     assert r.sim_seconds == pytest.approx(r.scenario.duration_s, abs=0.01) \
         or r.record.touchdown_index is not None
 

@@ -16,15 +16,9 @@ import pytest
 
 from twing_sim.bridge.ardupilot import MAGIC_16, MAGIC_32, ArduPilotBridge
 from twing_sim.bridge.lockstep import Lockstep
-from twing_sim.database import cache as aero_cache
 from twing_sim.sim.simulator import Simulator
 
 G0 = 9.80665
-
-
-@pytest.fixture(scope="module")
-def database():
-    return aero_cache.test_database()
 
 
 @contextlib.contextmanager

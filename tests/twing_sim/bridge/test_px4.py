@@ -24,17 +24,11 @@ from twing_sim.bridge.px4 import (
     hover_attitude,
     to_hover_frame,
 )
-from twing_sim.database import cache as aero_cache
 from twing_sim.plant.quaternion import quat_to_matrix
 from twing_sim.sim.simulator import Simulator
 
 G0 = 9.80665
 HOME_ALT_M = 488.0  # PX4 SITL's default home altitude
-
-
-@pytest.fixture(scope="module")
-def database():
-    return aero_cache.test_database()
 
 
 @contextlib.contextmanager

@@ -16,16 +16,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import twing_sim.envs  # noqa: F401  (registers the ids)
-from twing_sim.database import cache as aero_cache
 from twing_sim.envs.vector import TwingVectorEnv
 
 IDS = ("twing_sim/Hover-v0", "twing_sim/Transition-v0")
 G = 9.80665
-
-
-@pytest.fixture(scope="module")
-def db():
-    return aero_cache.test_database()
 
 
 def reference_hover_policy(obs: np.ndarray, trim_throttle: float) -> np.ndarray:
@@ -69,22 +63,23 @@ def test_registered_by_importing_the_envs():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-def test_make_with_module_prefix_without_prior_import(db):
+def test_make_with_module_prefix_without_prior_import(database):
     """gymnasium 1.x loads no entry-point plugins: in a fresh interpreter the id needs the
     module prefix (gymnasium imports ``twing_sim.envs``, which registers the ids)."""
+    db = str(database)
     code = ("import gymnasium, sys; assert 'twing_sim' not in sys.modules; "
             "assert 'twing_sim/Hover-v0' not in gymnasium.registry; "
-            f"env = gymnasium.make('twing_sim.envs:twing_sim/Hover-v0', database={str(db)!r});"
+            f"env = gymnasium.make('twing_sim.envs:twing_sim/Hover-v0', database={db!r});"
             "o, _ = env.reset(seed=0); assert o.shape == (27,); "
             f"venv = gymnasium.make_vec('twing_sim.envs:twing_sim/Transition-v0', num_envs=2, "
-            f"database={str(db)!r}); o, _ = venv.reset(seed=0); assert o.shape == (2, 27)")
+            f"database={db!r}); o, _ = venv.reset(seed=0); assert o.shape == (2, 27)")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
 @pytest.mark.parametrize("env_id", IDS)
 @pytest.mark.parametrize("mode", ["rates", "actuators"])
-def test_check_env_no_warnings(db, env_id, mode):
-    env = gym.make(env_id, database=db, action_mode=mode, render_mode="rgb_array")
+def test_check_env_no_warnings(database, env_id, mode):
+    env = gym.make(env_id, database=database, action_mode=mode, render_mode="rgb_array")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped, skip_render_check=False)
@@ -94,9 +89,9 @@ def test_check_env_no_warnings(db, env_id, mode):
 
 
 @pytest.mark.parametrize("env_id", IDS)
-def test_seeded_rollouts_are_deterministic(db, env_id):
+def test_seeded_rollouts_are_deterministic(database, env_id):
     def rollout(seed):
-        env = gym.make(env_id, database=db, mass_scale=(0.9, 1.1), aero_scale=(0.9, 1.1),
+        env = gym.make(env_id, database=database, mass_scale=(0.9, 1.1), aero_scale=(0.9, 1.1),
                        cg_offset_m=0.01)
         obs, _ = env.reset(seed=seed)
         out = [obs]
@@ -113,11 +108,11 @@ def test_seeded_rollouts_are_deterministic(db, env_id):
 
 
 @pytest.mark.parametrize("parallel", [False, True])
-def test_vector_reset_and_steps_equal_single_envs(db, parallel):
+def test_vector_reset_and_steps_equal_single_envs(database, parallel):
     n, s = 4, 100
-    venv = TwingVectorEnv(n, "hover", database=db, parallel=parallel, mass_scale=(0.9, 1.1),
+    venv = TwingVectorEnv(n, "hover", database=database, parallel=parallel, mass_scale=(0.9, 1.1),
                           cg_offset_m=0.02)
-    singles = [gym.make("twing_sim/Hover-v0", database=db, mass_scale=(0.9, 1.1),
+    singles = [gym.make("twing_sim/Hover-v0", database=database, mass_scale=(0.9, 1.1),
                         cg_offset_m=0.02) for _ in range(n)]
     vobs, vinfo = venv.reset(seed=s)
     sobs = [e.reset(seed=s + i)[0] for i, e in enumerate(singles)]
@@ -131,13 +126,13 @@ def test_vector_reset_and_steps_equal_single_envs(db, parallel):
             assert np.array_equal(vobs[i], o) and vrew[i] == r and vterm[i] == te
 
 
-def test_vector_next_step_autoreset(db):
+def test_vector_next_step_autoreset(database):
     """Episodes of 5 steps: step 5 truncates, step 6 returns the next episode's first
     observation (reward 0, not done), equal to a single env's unseeded second reset."""
-    venv = gym.make_vec("twing_sim/Hover-v0", num_envs=2, database=db, episode_length_s=0.02)
+    venv = gym.make_vec("twing_sim/Hover-v0", num_envs=2, database=database, episode_length_s=0.02)
     assert isinstance(venv.unwrapped, TwingVectorEnv)
     assert venv.metadata["autoreset_mode"] is gym.vector.AutoresetMode.NEXT_STEP
-    single = gym.make("twing_sim/Hover-v0", database=db, episode_length_s=0.02)
+    single = gym.make("twing_sim/Hover-v0", database=database, episode_length_s=0.02)
     venv.reset(seed=3)
     single.reset(seed=4)
     act = np.zeros((2, 4), np.float32)
@@ -151,11 +146,11 @@ def test_vector_next_step_autoreset(db):
     assert np.array_equal(obs[1], single.reset()[0])
 
 
-def test_reference_hover_policy_beats_random(db):
+def test_reference_hover_policy_beats_random(database):
     """Over the same 4 seeds: the reference PD keeps every episode to the time limit and
     earns at least 70 % of the maximum return (1 per step, 2500 steps), and more than 2.5x
     the mean return of uniformly random actions (which crash or leave the 20 m box)."""
-    env = gym.make("twing_sim/Hover-v0", database=db)
+    env = gym.make("twing_sim/Hover-v0", database=database)
     trim = env.unwrapped.core.trim_throttle
     ref = [_episode(env, s, lambda o: reference_hover_policy(o, trim)) for s in range(4)]
     rnd = [_episode(env, s, lambda o: env.action_space.sample()) for s in range(4)]
@@ -182,11 +177,11 @@ def _designed_controller_episode(env, seed):
     return total, terminated
 
 
-def test_designed_hover_controller_beats_random(db):
+def test_designed_hover_controller_beats_random(database):
     """The designed hover controller, driven through the env's action interface, keeps every
     episode of 4 seeds to the time limit, earns >= 80 % of the maximum return (2500) and
     more than 3x the mean return of random actions."""
-    env = gym.make("twing_sim/Hover-v0", database=db, action_mode="actuators")
+    env = gym.make("twing_sim/Hover-v0", database=database, action_mode="actuators")
     runs = [_designed_controller_episode(env, s) for s in range(4)]
     rnd = [_episode(env, s, lambda o: env.action_space.sample()) for s in range(4)]
     assert not any(term for _, term in runs)
@@ -195,8 +190,8 @@ def test_designed_hover_controller_beats_random(db):
     assert mean > 3.0 * np.mean([r for r, _, _ in rnd])
 
 
-def test_crash_terminates_and_time_limit_truncates(db):
-    env = gym.make("twing_sim/Hover-v0", database=db, action_mode="actuators",
+def test_crash_terminates_and_time_limit_truncates(database):
+    env = gym.make("twing_sim/Hover-v0", database=database, action_mode="actuators",
                    wind_speed_mps=(0.0, 0.0), turbulence_w20_mps=(0.0, 0.0))
     env.reset(seed=0)
     idle = np.array([-1, -1, 0, 0, 0, 0], np.float32)  # throttle 0, surfaces neutral
@@ -210,15 +205,15 @@ def test_crash_terminates_and_time_limit_truncates(db):
     # only make it longer)
     assert te and not tr and r == 0.0 and info["height_m"] < 1.0
     assert 1.6 < n * 0.004 < 4.0
-    env = gym.make("twing_sim/Hover-v0", database=db, episode_length_s=0.4)
+    env = gym.make("twing_sim/Hover-v0", database=database, episode_length_s=0.4)
     env.reset(seed=0)
     trim = env.unwrapped.core.trim_throttle
     steps = [env.step(np.array([0, 0, 0, 2 * trim - 1], np.float32)) for _ in range(100)]
     assert [s[3] for s in steps] == [False] * 99 + [True]
 
 
-def test_actuator_mode_maps_actions_to_commands(db):
-    env = gym.make("twing_sim/Hover-v0", database=db, action_mode="actuators").unwrapped
+def test_actuator_mode_maps_actions_to_commands(database):
+    env = gym.make("twing_sim/Hover-v0", database=database, action_mode="actuators").unwrapped
     env.reset(seed=0)
     env.step(np.array([-1.0, 1.0, 1.0, -1.0, 0.5, 0.0], np.float32))
     lim = env.core.sim.vehicle.actuators[0].max_rad
@@ -226,19 +221,19 @@ def test_actuator_mode_maps_actions_to_commands(db):
     np.testing.assert_allclose(env.core.surfaces[0], [lim, -lim, 0.5 * lim, 0.0])
 
 
-def test_render_rgb_array(db):
-    env = gym.make("twing_sim/Hover-v0", database=db, render_mode="rgb_array")
+def test_render_rgb_array(database):
+    env = gym.make("twing_sim/Hover-v0", database=database, render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.shape == (240, 480, 3)
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 10  # drawn, not blank
 
 
-def test_record_path_writes_the_flight_log(db, tmp_path):
+def test_record_path_writes_the_flight_log(database, tmp_path):
     from twing_sim.sim.flight_log import load_log
 
     path = tmp_path / "episode.parquet"
-    env = gym.make("twing_sim/Hover-v0", database=db, record_path=path, episode_length_s=0.2)
+    env = gym.make("twing_sim/Hover-v0", database=database, record_path=path, episode_length_s=0.2)
     env.reset(seed=1)
     for _ in range(50):
         env.step(np.zeros(4, np.float32))
@@ -246,11 +241,11 @@ def test_record_path_writes_the_flight_log(db, tmp_path):
     assert len(log["t_s"]) == 50 and meta["vehicle"] == "twing"
 
 
-def test_mass_randomisation_changes_the_physics(db):
+def test_mass_randomisation_changes_the_physics(database):
     """A heavier vehicle (mass x 1.2) at the nominal trim throttle sinks: after 0.4 s its
     descent rate is near the nominal's plus 0.4 s x g (1 - 1/1.2) = 0.65 m/s."""
     def sink(scale):
-        env = gym.make("twing_sim/Hover-v0", database=db, mass_scale=(scale, scale),
+        env = gym.make("twing_sim/Hover-v0", database=database, mass_scale=(scale, scale),
                        wind_speed_mps=(0.0, 0.0), turbulence_w20_mps=(0.0, 0.0),
                        velocity_offset_mps=0.0, tilt_deg=0.0, rate_offset_radps=0.0)
         env.reset(seed=0)
@@ -263,12 +258,12 @@ def test_mass_randomisation_changes_the_physics(db):
 
 
 @pytest.mark.slow
-def test_short_training_improves_return(db):
+def test_short_training_improves_return(database):
     pytest.importorskip("stable_baselines3")
     sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "examples"))
     from train_hover import train_and_evaluate
 
     # 250k env steps at 50 Hz (frame_skip 5): a full run went 99 -> 401 by 200k (README)
-    result = train_and_evaluate(total_timesteps=250_000, n_envs=16, database=db,
+    result = train_and_evaluate(total_timesteps=250_000, n_envs=16, database=database,
                                 eval_seeds=range(3), rounds=1)
     assert result.final_return > result.initial_return + 100.0

@@ -10,14 +10,8 @@ import pytest
 
 from twing_sim.plant.atmosphere import G0_MPS2
 from twing_sim.plant.ground import GroundParams, ground_contact
-from twing_sim.vehicle.model import load_vehicle
 
 UPRIGHT = np.array([math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0])  # body X up
-
-
-@pytest.fixture(scope="module")
-def twing():
-    return load_vehicle("twing")
 
 
 @pytest.fixture(scope="module")

@@ -11,16 +11,11 @@ import pytest
 
 from twing_sim.plant.atmosphere import G0_MPS2, isa
 from twing_sim.plant.sensors import SENSOR_NAMES, SensorParams, Sensors, magnetic_field_ned
-from twing_sim.vehicle.model import SensorConfig, load_vehicle
+from twing_sim.vehicle.model import SensorConfig
 
 UPRIGHT = np.array([math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0])  # body X up
 POS = np.array([0.0, 0.0, -0.6])
 Z3 = np.zeros(3)
-
-
-@pytest.fixture(scope="module")
-def twing():
-    return load_vehicle("twing")
 
 
 def _quiet(config: SensorConfig, noise: bool = True) -> SensorConfig:

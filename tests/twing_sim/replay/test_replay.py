@@ -16,7 +16,6 @@ import xarray as xr
 from scipy.spatial.transform import Rotation
 
 from tests.helpers.synthetic_database import SmoothField
-from twing_sim.database import cache as aero_cache
 from twing_sim.replay.model import (
     PropellerThrust,
     euler_zyx_deg,
@@ -39,14 +38,9 @@ PLOTS = ("position_ned_m", "velocity_ned_mps", "attitude/quat_body_to_ned_wxyz",
 
 
 @pytest.fixture(scope="module")
-def db() -> Path:
-    return aero_cache.test_database()
-
-
-@pytest.fixture(scope="module")
-def flight(db, tmp_path_factory):
+def flight(database, tmp_path_factory):
     """A take-off at throttle 0.7 with the elevons and rudders commanded: log, parquet."""
-    sim = Simulator.from_vehicle("twing", database=db, seed=3)
+    sim = Simulator.from_vehicle("twing", database=database, seed=3)
     sim.run(STEPS, Commands(throttle=[0.7, 0.7], surfaces_rad=[0.2, -0.1, 0.15, -0.05]))
     path = sim.save_log(tmp_path_factory.mktemp("flight") / "flight.parquet")
     return sim, path
@@ -65,10 +59,10 @@ def _expected_entities(vehicle) -> set[str]:
 
 
 # --------------------------------------------------------------------------- round trip
-def test_round_trip_log_to_rrd_reads_back_equal(flight, db, tmp_path):
+def test_round_trip_log_to_rrd_reads_back_equal(flight, database, tmp_path):
     sim, parquet = flight
     log, meta = load_log(parquet)
-    out = log_to_rrd(log, sim.vehicle, tmp_path / "flight.rrd", database=db)
+    out = log_to_rrd(log, sim.vehicle, tmp_path / "flight.rrd", database=database)
     assert out.is_file() and [p.name for p in tmp_path.iterdir()] == ["flight.rrd"]
     rrd = read_rrd(out)
     assert set(rrd) - {"__properties"} == _expected_entities(sim.vehicle)
@@ -115,17 +109,17 @@ def test_round_trip_log_to_rrd_reads_back_equal(flight, db, tmp_path):
     assert len(RrdReader(str(out)).blueprints()) == 1
 
 
-def test_live_recorder_equals_conversion(flight, db, tmp_path):
+def test_live_recorder_equals_conversion(flight, database, tmp_path):
     sim, _ = flight
-    live = Simulator.from_vehicle("twing", database=db, seed=3)
-    with LiveRecorder(tmp_path / "live.rrd", live.vehicle, database=db) as rec:
+    live = Simulator.from_vehicle("twing", database=database, seed=3)
+    with LiveRecorder(tmp_path / "live.rrd", live.vehicle, database=database) as rec:
         for _ in range(STEPS // 50):
             live.run(50, Commands(throttle=[0.7, 0.7], surfaces_rad=[0.2, -0.1, 0.15, -0.05]))
             assert rec.record(live) == 50
         assert rec.record(live) == 0
         assert not (tmp_path / "live.rrd").exists()  # complete only when closed
     a = read_rrd(tmp_path / "live.rrd")
-    b = read_rrd(log_to_rrd(sim.log(), sim.vehicle, tmp_path / "conv.rrd", database=db))
+    b = read_rrd(log_to_rrd(sim.log(), sim.vehicle, tmp_path / "conv.rrd", database=database))
     assert set(a) == set(b)
     for ent in (f"plots/{p}" for p in PLOTS):
         np.testing.assert_array_equal(a[ent]["Scalars:scalars"], b[ent]["Scalars:scalars"])
@@ -142,11 +136,11 @@ def test_live_recorder_equals_conversion(flight, db, tmp_path):
 
 
 # --------------------------------------------------------------------------- aborted runs
-def test_log_of_a_diverged_run_converts(db, tmp_path):
+def test_log_of_a_diverged_run_converts(database, tmp_path):
     """A tumble at 500 rad/s about every axis is beyond RK4's stability at dt = 4 ms
     (|lambda| dt > 2.8): the run stops with SimulationDiverged after a few finite steps.
     50 m up: on its feet the vehicle would take 1 ms ground sub-steps."""
-    sim = Simulator.from_vehicle("twing", database=db, seed=0)
+    sim = Simulator.from_vehicle("twing", database=database, seed=0)
     up = sim.state().position_ned_m - [0.0, 0.0, 50.0]
     sim.reset(dataclasses.replace(sim.state(), position_ned_m=up,
                                   omega_body_radps=np.full(3, 500.0)))
@@ -160,8 +154,8 @@ def test_log_of_a_diverged_run_converts(db, tmp_path):
     assert np.all(np.isfinite(rrd["plots/position_ned_m"]["Scalars:scalars"]))
 
 
-def test_interrupted_live_recording_keeps_what_was_recorded(db, tmp_path):
-    sim = Simulator.from_vehicle("twing", database=db, seed=0)
+def test_interrupted_live_recording_keeps_what_was_recorded(database, tmp_path):
+    sim = Simulator.from_vehicle("twing", database=database, seed=0)
     with pytest.raises(KeyboardInterrupt), LiveRecorder(tmp_path / "cut.rrd", sim.vehicle) as rec:
         for k in range(10):
             sim.run(20, Commands(throttle=[0.6, 0.6]))
@@ -226,15 +220,15 @@ def test_frames_against_scipy():
     np.testing.assert_allclose(euler_zyx_deg(q), eul[:, ::-1], atol=1e-9)
 
 
-def test_thrust_at_rest_is_the_table_node(db, flight):
+def test_thrust_at_rest_is_the_table_node(database, flight):
     """At rest in still air the flight condition is V = 0 (angles irrelevant): each
     propeller's thrust at the table's throttle node equals the database's prop_force there."""
     sim, _ = flight
-    with xr.open_dataset(db, engine="h5netcdf") as ds:
+    with xr.open_dataset(database, engine="h5netcdf") as ds:
         throttle = float(ds.throttle_low.values[1])
         ref = ds.prop_force_low.sel(V_low=0.0, throttle_low=throttle).isel(
             alpha_low=0, beta_low=0).values  # (propeller, axis)
-    f = PropellerThrust(db).force_body_N(np.zeros((1, 3)), np.zeros((1, 3)),
+    f = PropellerThrust(database).force_body_N(np.zeros((1, 3)), np.zeros((1, 3)),
                                          [[np.sqrt(0.5), 0, np.sqrt(0.5), 0]],
                                          np.full((1, 2), throttle))
     np.testing.assert_allclose(f[0], ref, rtol=1e-12)
@@ -242,12 +236,12 @@ def test_thrust_at_rest_is_the_table_node(db, flight):
 
 
 # --------------------------------------------------------------------------- CLI, imports
-def test_cli_replay_save(flight, db, tmp_path, capsys):
+def test_cli_replay_save(flight, database, tmp_path, capsys):
     from twing_sim.cli import main
 
     _, parquet = flight
     out = tmp_path / "cli.rrd"
-    assert main(["replay", str(parquet), "--save", str(out), "--database", str(db),
+    assert main(["replay", str(parquet), "--save", str(out), "--database", str(database),
                  "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["rrd"] == str(out) and doc["steps"] == STEPS and doc["thrust"] is True
@@ -274,10 +268,10 @@ def test_rerun_is_imported_by_replay_only():
     assert importers == {"twing_sim/replay/recording.py"}
 
 
-def test_simulator_log_start_is_the_tail(db):
+def test_simulator_log_start_is_the_tail(database):
     """``Simulator.log(start)`` (what LiveRecorder polls) equals ``log()[start:]`` across
     the chunks that run() calls of different lengths leave."""
-    sim = Simulator.from_vehicle("twing", database=db, seed=0)
+    sim = Simulator.from_vehicle("twing", database=database, seed=0)
     for k in (5, 1, 7, 13):
         sim.run(k, Commands(throttle=[0.6, 0.6]))
     full = sim.log()
@@ -303,7 +297,7 @@ def _plant_loads(tables, air, throttle):
                          density_kgpm3=tables.density_kgpm3)
 
 
-def test_thrust_is_the_plant_lookup_at_logged_points(db, flight, tmp_path):
+def test_thrust_is_the_plant_lookup_at_logged_points(database, flight, tmp_path):
     """At the logged flight conditions of a take-off, the replay's thrust equals the plant's
     lookup of the same table, bit for bit: a copy of the test database whose propeller
     force is (rpm, power, 0) gives, through PropellerThrust, the rpm and power that the
@@ -311,7 +305,7 @@ def test_thrust_is_the_plant_lookup_at_logged_points(db, flight, tmp_path):
     mean)."""
     sim, parquet = flight
     v = vehicle_log(load_log(parquet)[0])
-    with xr.open_dataset(db, engine="h5netcdf") as ds:
+    with xr.open_dataset(database, engine="h5netcdf") as ds:
         ds = ds.load()
     for reg in ("low", "high"):
         rpm, power = ds[f"prop_rpm_{reg}"], ds[f"prop_power_{reg}"]
@@ -367,8 +361,8 @@ def test_thrust_in_the_regime_blend_is_the_plant_lookup(tmp_path):
     assert np.linalg.norm(high - f[4, 0]) > 0.01 * np.linalg.norm(f[4, 0])
 
 
-def test_thrust_rejects_a_throttle_of_the_wrong_shape(db):
-    thrust = PropellerThrust(db)
+def test_thrust_rejects_a_throttle_of_the_wrong_shape(database):
+    thrust = PropellerThrust(database)
     with pytest.raises(ValueError, match="throttle_effective must be"):
         thrust.force_body_N(np.zeros((2, 3)), np.zeros((2, 3)), np.tile([1.0, 0, 0, 0], (2, 1)),
                             np.zeros((2, 3)))

@@ -11,9 +11,9 @@ from twing_sim.sim.flight_log import load_log, save_log
 
 
 @pytest.fixture(scope="module")
-def sim():
+def sim(database):
     s = Simulator.from_vehicle("twing", batch=2, dt=0.001, seed=[3, 4],
-                               database=aero_cache.test_database())
+                               database=database)
     s.reset()
     s.run(50, Commands(throttle=np.array([[0.6, 0.6], [0.9, 0.8]])))
     return s

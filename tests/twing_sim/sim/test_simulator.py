@@ -4,20 +4,12 @@ lift-off at full throttle, batch == single runs bit for bit, divergence detectio
 from __future__ import annotations
 
 import dataclasses
-import time
 
-import numba
 import numpy as np
 import pytest
 
-from twing_sim.database import cache as aero_cache
 from twing_sim.plant.wind import Gust, WindParams
 from twing_sim.sim.simulator import Commands, SimulationDiverged, Simulator, State
-
-
-@pytest.fixture(scope="module")
-def database():
-    return aero_cache.test_database()
 
 
 def _sim(database, **kw):
@@ -132,27 +124,6 @@ def test_divergence_names_step_and_quantity(database):
         sim.run(5)
     assert info.value.step == 11 and info.value.vehicle == 0 and sim.steps == 10
     assert np.all(np.isfinite(sim._x[0, :4]))  # the state stays at the last finite step
-
-
-def test_step_speed(database):
-    sim = _sim(database, record=False)
-    sim.run(10)
-    n = 20_000
-    t0 = time.perf_counter()
-    sim.run(n)
-    single = n / (time.perf_counter() - t0)
-    speeds = {}
-    for parallel in (False, True):
-        big = _sim(database, batch=1024, record=False, parallel=parallel)
-        big.run(2)
-        n_big = 200
-        t0 = time.perf_counter()
-        big.run(n_big)
-        speeds[parallel] = 1024 * n_big / (time.perf_counter() - t0)
-    print(f"\nsimulator speed: {single:,.0f} steps/s (N = 1), {speeds[False]:,.0f} "
-          f"vehicle-steps/s (N = 1024, one thread), {speeds[True]:,.0f} (N = 1024, "
-          f"{numba.get_num_threads()} threads)")
-    assert single > 1000 and min(speeds.values()) > 1000
 
 
 def test_parallel_divergence_and_initial_state(database):

@@ -7,17 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twing_sim.database import cache as aero_cache
 from twing_sim.plant.rigid_body import RigidBodyParams
 from twing_sim.plant.wind import WindParams
 from twing_sim.sim.simulator import Commands, Simulator
 
 HOVER_QUAT = np.array([np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0])  # body X up
-
-
-@pytest.fixture(scope="module")
-def database():
-    return aero_cache.test_database()
 
 
 def _sim(database, batch=None, **kw):

@@ -9,13 +9,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from twing_sim.database import cache as aero_cache
 from twing_sim.sim.simulator import Commands, SimulationDiverged, Simulator, State
-
-
-@pytest.fixture(scope="module")
-def database():
-    return aero_cache.test_database()
 
 
 def _rotation(q):

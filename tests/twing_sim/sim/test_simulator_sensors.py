@@ -9,17 +9,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from twing_sim.database import cache as aero_cache
 from twing_sim.plant.sensors import SensorParams
 from twing_sim.sim.simulator import Commands, Simulator, State
 from twing_sim.vehicle import sensor_spec as vs
 
 G0 = 9.80665  # standard gravity, m/s^2 (ISO 80000-3)
-
-
-@pytest.fixture(scope="module")
-def database():
-    return aero_cache.test_database()
 
 
 def _noise_free(dt: float, home_alt_m: float) -> SensorParams:

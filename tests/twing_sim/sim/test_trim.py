@@ -34,11 +34,6 @@ STILL_AIR_HOVER_THROTTLE = 0.583  # propeller issue: half the weight per engine,
 
 
 @pytest.fixture(scope="module")
-def database():
-    return aero_cache.test_database()
-
-
-@pytest.fixture(scope="module")
 def model(database):
     return PlantModel.from_parts(load_vehicle("twing"), AeroTables.load(database))
 

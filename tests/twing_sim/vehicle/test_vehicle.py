@@ -30,11 +30,6 @@ DATA = Path(__file__).resolve().parent / "data"
 FT = 0.3048
 
 
-@pytest.fixture(scope="module")
-def twing() -> Vehicle:
-    return load_vehicle("twing")
-
-
 def _surface(v: Vehicle, name: str):
     return next(s for s in v.aero.surfaces if s.name == name)
 
