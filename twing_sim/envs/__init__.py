@@ -8,14 +8,16 @@ Gymnasium 1.x loads no entry-point plugins (the ``gymnasium.envs`` entry-point g
 0.2x was removed for 1.0), so in a fresh interpreter either import it first::
 
     import gymnasium, twing_sim.envs
+    gymnasium.register_envs(twing_sim.envs)   # gymnasium's no-op that marks the import used
     env = gymnasium.make("twing_sim/Hover-v0")
 
 or name the module in the id, which gymnasium imports before the registry lookup::
 
     env = gymnasium.make("twing_sim.envs:twing_sim/Hover-v0")   # also gymnasium.make_vec
 
-``import twing_sim`` alone registers nothing (it loads no gymnasium). Observation, action and
-reward: ``HoverEnv``'s docstring.
+``import twing_sim`` alone registers nothing (it loads no gymnasium). No ``gymnasium.envs``
+entry point is declared: no installed tool reads one. Observation, action and reward:
+``HoverEnv``'s docstring.
 """
 
 from __future__ import annotations
