@@ -4,8 +4,8 @@
 Simulator (:class:`~twing_sim.envs.vector.TwingVectorEnv`, their ``vector_entry_point``).
 
 Registered (string entry points: nothing heavy imported) when this package is imported.
-Gymnasium 1.x loads no entry-point plugins (the ``gymnasium.envs`` entry-point group of gym
-0.2x was removed for 1.0), so in a fresh interpreter either import it first::
+Gymnasium 1.x loads no entry-point plugins (gymnasium 0.26-0.29 read the ``gymnasium.envs``
+group; 1.0 dropped that), so in a fresh interpreter either import it first::
 
     import gymnasium, twing_sim.envs
     gymnasium.register_envs(twing_sim.envs)   # gymnasium's no-op that marks the import used
