@@ -45,11 +45,6 @@ VARIATION = {"mass_scale": 1.08, "aero_scale": 0.93, "cg_offset_m": (0.012, -0.0
 
 
 @pytest.fixture(scope="module")
-def database():
-    return aero_cache.test_database()
-
-
-@pytest.fixture(scope="module")
 def model(database):
     return PlantModel.from_parts(load_vehicle("twing"), AeroTables.load(database))
 
