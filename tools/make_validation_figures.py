@@ -30,6 +30,11 @@ Figures (SI units on the primary axes, the paper's imperial units on a twin axis
 
 Figures are built on :class:`matplotlib.figure.Figure` with an Agg canvas (no pyplot state)
 and written atomically (temporary name in the output folder, then ``os.replace``).
+
+Checked numbers: each figure also returns named numbers with a reference and a band
+(``Check``: the band's source is a test of the same quantity or the paper's stated range),
+listed in the README and written to ``validation.json`` beside it; ``main`` returns 1 when
+any number lies outside its band.
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import io
+import json
 import os
 import secrets
 import sys
@@ -104,15 +110,50 @@ AR_DEMO = 2.177 / CHORD_M
 SLOPE_REF_DEMO = (4.30, 4.33)
 SLOPE_REF_AR20 = 5.43
 
+# Where each checked number's band comes from (``Check.source``; validation.json)
+HOVER_BAND_SOURCE = ("tests/aero/test_propeller.py (hover point in the crosswind): thrust "
+                     "+-3 %, power +-15 %, figure of merit 0.75 +-0.05, throttle 0.57 +-0.05")
+SLOPE_BAND_SOURCE = ("tests/aero/test_panel.py: lift-curve slope +-3 % of Jones (AR 6.48: "
+                     "4.326, VLM within 4.30-4.33; AR 20: 5.43)")
+SPAN_BAND_SOURCE = ("paper Figs. 21-22: onset 90 deg outside the slipstream (+-1 deg), "
+                    "20-40 deg on the inboard (upgoing-blade) side")
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+    """A number a figure measured, its reference and the band it must lie in [low, high]
+    (same unit), with where the band comes from."""
+
+    value: float
+    reference: float
+    low: float
+    high: float
+    source: str
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.low <= self.value <= self.high)
+
+
+def _rel(value, reference, rel: float, source: str) -> Check:
+    lo, hi = sorted((reference * (1.0 - rel), reference * (1.0 + rel)))
+    return Check(float(value), float(reference), lo, hi, source)
+
+
+def _abs(value, reference, tol: float, source: str) -> Check:
+    return Check(float(value), float(reference), reference - tol, reference + tol, source)
+
 
 @dataclasses.dataclass
 class FigureResult:
-    """What one figure measured: its file, title, one-line caption and key numbers."""
+    """What one figure measured: its file, title, one-line caption, key numbers (text) and
+    the checked numbers (``checks``: name -> Check, written to ``validation.json``)."""
 
     filename: str
     title: str
     caption: str
     numbers: list[str]
+    checks: dict[str, Check] = dataclasses.field(default_factory=dict)
     seconds: float = 0.0
 
 
@@ -236,7 +277,9 @@ def fig_apc(out: Path, quick: bool) -> FigureResult:
          f"{100 * np.abs(e_ct).mean():.1f} %, max {100 * np.abs(e_ct).max():.1f} %; "
          f"CP mean |error| {100 * np.abs(e_cp).mean():.1f} %, max "
          f"{100 * np.abs(e_cp).max():.1f} %",
-         f"all element solutions converged: {bool(sol.converged.all())}"])
+         f"all element solutions converged: {bool(sol.converged.all())}"],
+        {"static_figure_of_merit": _rel(fm_ours.mean(), fm_data.mean(), 0.10,
+                                        "tests/aero/test_propeller.py: UIUC static FM +-10 %")})
 
 
 # --------------------------------------------------------------------------- 2. hover point
@@ -298,7 +341,11 @@ def fig_hover_point(out: Path, quick: bool) -> FigureResult:
          f"{tau_w_still:.3f} in still air, vs paper 0.57",
          f"figure of merit at throttle 0.57: {point.figure_of_merit[0]:.3f} (crosswind), "
          f"{point_still.figure_of_merit[0]:.3f} (still air; thrust "
-         f"{point_still.thrust_N[0]:.1f} N)"])
+         f"{point_still.thrust_N[0]:.1f} N)"],
+        {"thrust_N": _rel(t0, PAPER_THRUST_N, 0.03, HOVER_BAND_SOURCE),
+         "power_W": _rel(p0, PAPER_POWER_W, 0.15, HOVER_BAND_SOURCE),
+         "figure_of_merit": _abs(point.figure_of_merit[0], 0.75, 0.05, HOVER_BAND_SOURCE),
+         "throttle_for_half_weight": _abs(tau_w, HOVER_THROTTLE, 0.05, HOVER_BAND_SOURCE)})
 
 
 # --------------------------------------------------------------------------- 3. slipstream
@@ -364,7 +411,9 @@ def fig_slipstream(out: Path, quick: bool) -> FigureResult:
          f"{vt.max():.2f} m/s",
          f"slipstream edge at the wing: blade element r' = {rp[-1]:.3f} m, Glauert (fully "
          f"developed) {rg[-1]:.3f} m; R = {prop.radius_m:.4f} m, R/sqrt(k_d) = "
-         f"{prop.radius_m / np.sqrt(k_d):.3f} m"])
+         f"{prop.radius_m / np.sqrt(k_d):.3f} m"],
+        {"disc_loading_Pa": _rel(sol.thrust_N[0] / prop.disc_area_m2, PAPER_DISC_LOADING_PA,
+                                 0.03, "the hover thrust band (+-3 %) over the disc area")})
 
 
 # --------------------------------------------------------------------------- 4. lift slope
@@ -443,7 +492,9 @@ def fig_lift_slope(out: Path, quick: bool) -> FigureResult:
          f"({_pct(a_20, SLOPE_REF_AR20)}); Helmbold {_helmbold(20.0):.3f}; Jones "
          f"{_jones(20.0):.3f}",
          "ours vs Helmbold over AR " + ", ".join(
-             f"{a:.3g}: {s:.2f}/{_helmbold(a):.2f}" for a, s in zip(ars, slopes, strict=True))])
+             f"{a:.3g}: {s:.2f}/{_helmbold(a):.2f}" for a, s in zip(ars, slopes, strict=True))],
+        {"slope_AR6.48_per_rad": _rel(a_demo, 4.326, 0.03, SLOPE_BAND_SOURCE),
+         "slope_AR20_per_rad": _rel(a_20, SLOPE_REF_AR20, 0.03, SLOPE_BAND_SOURCE)})
 
 
 # --------------------------------------------------------------------------- 5. Table 3
@@ -524,7 +575,10 @@ def fig_table3(out: Path, quick: bool, cache: dict) -> FigureResult:
         "table3_grid_convergence.png", "Table 3 grid convergence at the hover point",
         "Body Z force and pitching moment at the hover point on the coarse, medium and fine "
         "grids against the paper's Table 3; the paper's CG is not given and ours "
-        f"(x = {cg[0]:.3f} m) is an estimate, so the moments differ.", nums)
+        f"(x = {cg[0]:.3f} m) is an estimate, so the moments differ.", nums,
+        {f"{key}_medium": _rel(ours[key][1], PAPER_TABLE3[key][1], 0.25,
+                               "tests/aero/test_cases.py: Table 3 medium grid +-25 %")
+         for key in ("Fz_inviscid_lb", "Fz_viscous_lb")})
 
 
 # --------------------------------------------------------------------------- 6. Fig. 19
@@ -609,7 +663,8 @@ def fig_fig19(out: Path, quick: bool) -> FigureResult:
          f"stall (first C_L maximum): ours {alphas[i_stall]:g} deg at C_L "
          f"{cl_v[i_stall]:.3f} vs paper ~10 deg (resolution {alphas[1] - alphas[0]:g} deg)",
          f"lift-curve slope (viscous, secant 0-{alphas[1]:g} deg, wing + canard over the wing "
-         f"area): {slope:.2f} /rad; C_L(0) = {abs(cl_v[0]):.3f}"])
+         f"area): {slope:.2f} /rad; C_L(0) = {abs(cl_v[0]):.3f}"],
+        {"CL_alpha0": _abs(cl_v[0], 0.0, 1e-3, "symmetric sections, no incidence: C_L(0) = 0")})
 
 
 # --------------------------------------------------------------------------- 7. spanwise lift
@@ -698,7 +753,13 @@ def fig_spanwise(out: Path, quick: bool, cache: dict) -> FigureResult:
          f"starboard wing lift (strip sum): inviscid {np.sum(l_inv * width):.1f} N, viscous "
          f"{np.sum(l_vis * width):.1f} N; outside the slipstream inviscid "
          f"{np.sum((l_inv * width)[outside]):.1f} N vs viscous "
-         f"{np.sum((l_vis * width)[outside]):.1f} N"])
+         f"{np.sum((l_vis * width)[outside]):.1f} N"],
+        {"onset_outside_min_deg": _abs(alpha_on[outside].min(), 90.0, 1.0, SPAN_BAND_SOURCE),
+         "onset_outside_max_deg": _abs(alpha_on[outside].max(), 90.0, 1.0, SPAN_BAND_SOURCE),
+         "onset_inboard_lobe_min_deg": Check(float(alpha_on[lobe].min()), 30.0, 20.0, 40.0,
+                                             SPAN_BAND_SOURCE),
+         "onset_inboard_lobe_max_deg": Check(float(alpha_on[lobe].max()), 30.0, 20.0, 40.0,
+                                             SPAN_BAND_SOURCE)})
 
 
 # --------------------------------------------------------------------------- driver
@@ -748,8 +809,18 @@ def _readme(results: list[FigureResult], quick: bool, out: Path, total_s: float)
         lines += [f"## {i}. `{r.filename}`", "", f"![{r.title}]({r.filename})", "",
                   r.caption, ""]
         lines += [f"- {n}" for n in r.numbers]
+        lines += [f"- check `{k}`: {c.value:.4g} in [{c.low:.4g}, {c.high:.4g}] "
+                  f"({'pass' if c.passed else 'FAIL'}; {c.source})" for k, c in r.checks.items()]
         lines.append("")
     return "\n".join(lines)
+
+
+def validation_numbers(results: list[FigureResult], quick: bool) -> dict:
+    """The checked numbers of every figure (what ``validation.json`` holds)."""
+    return {"quick": quick,
+            "passed": all(c.passed for r in results for c in r.checks.values()),
+            "figures": {r.filename: {k: {**dataclasses.asdict(c), "passed": c.passed}
+                                     for k, c in r.checks.items()} for r in results}}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -775,9 +846,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"    {n}", flush=True)
     total = time.perf_counter() - t_all
     readme = _readme(results, args.quick, out, total)
+    numbers = validation_numbers(results, args.quick)
+    _write_atomic(out / "validation.json", (json.dumps(numbers, indent=1) + "\n").encode())
     _write_atomic(out / "README.md", readme.encode())
-    print(f"wrote {len(results)} figures and README.md to {out} in {total:.1f} s")
-    return 0
+    failed = [f"{r.filename}: {k}" for r in results for k, c in r.checks.items() if not c.passed]
+    print(f"wrote {len(results)} figures, README.md and validation.json to {out} in "
+          f"{total:.1f} s; checks outside their bands: {failed or 'none'}")
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
