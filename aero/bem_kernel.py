@@ -31,19 +31,164 @@ The kernels are compiled once and cached on disk (``cache=True``).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 from aero.vortex_ring import axial_flux_velocity
 
+_RPM_PER_RADPS = 60.0 / (2.0 * math.pi)
+
+
+class Disc(NamedTuple):
+    """The rotor's scalar constants: blade count, tip and hub radius, m (made from the
+    ``Rotor`` in the kernel: a record inside a record cannot enter a parallel loop)."""
+
+    blades: float
+    radius_m: float
+    hub_radius_m: float
+
+
+class Rotor(NamedTuple):
+    """The discretised rotor in body FRD: thrust axis ``e1`` and ``e2``/``e3`` (3,), the
+    disc centre minus the CG ``rel_m`` (3,), m, rotation sign (+1 right-handed), the element
+    radii, widths, chords (n_r,), m, blade angles (n_r,), rad, local solidities (n_r,), the
+    cosines and sines of the azimuth stations (n_psi,), the blade count and the tip and hub
+    radii, m."""
+
+    e1: np.ndarray
+    e2: np.ndarray
+    e3: np.ndarray
+    rel_m: np.ndarray
+    sign: float
+    r_m: np.ndarray
+    dr_m: np.ndarray
+    chord_m: np.ndarray
+    beta_rad: np.ndarray
+    sigma: np.ndarray
+    cos_psi: np.ndarray
+    sin_psi: np.ndarray
+    blades: float
+    radius_m: float
+    hub_radius_m: float
+
+
+class Sections(NamedTuple):
+    """Blade-section tables: Reynolds numbers (n_re,), c_l and c_d (n_re, n_alpha) on the
+    uniform alpha grid alpha0_rad + k dalpha_rad."""
+
+    re: np.ndarray
+    cl: np.ndarray
+    cd: np.ndarray
+    alpha0_rad: float
+    dalpha_rad: float
+
+
+class Polar(NamedTuple):
+    """One Reynolds number's c_l and c_d rows (n_alpha,) on the uniform alpha grid."""
+
+    cl: np.ndarray
+    cd: np.ndarray
+    alpha0_rad: float
+    dalpha_rad: float
+
+
+class Settings(NamedTuple):
+    """The air's dynamic viscosity, Pa s, 1 / speed of sound, s/m, and the vortex-ring
+    table g(z) (``aero.vortex_ring.VRS_G``)."""
+
+    mu_pas: float
+    inv_sound_spm: float
+    vrs_g: np.ndarray
+
+
+class Element(NamedTuple):
+    """One blade element: radius, m, local solidity, blade angle, rad, and its external
+    flow: axial V_a, tangential U_t0 and in-plane speed, m/s."""
+
+    r_m: float
+    sigma: float
+    beta_rad: float
+    va_mps: float
+    ut0_mps: float
+    vip_mps: float
+
+
+class Conditions(NamedTuple):
+    """N flight conditions: shaft speed (or first guess) (N,), rad/s, throttle (N,) 0..1,
+    velocity through the air at the CG (N, 3), m/s, body rates (N, 3), rad/s, density (N,),
+    kg/m^3."""
+
+    omega_radps: np.ndarray
+    throttle: np.ndarray
+    vel_mps: np.ndarray
+    rates_radps: np.ndarray
+    rho_kgpm3: np.ndarray
+
+
+class EngineTable(NamedTuple):
+    """The engine's power curves at full and idle throttle (n,), W, against rpm (n,)."""
+
+    rpm: np.ndarray
+    full_W: np.ndarray
+    idle_W: np.ndarray
+
+
+class PowerMatch(NamedTuple):
+    """Power matching: on or off (fixed speed) and the shaft-speed bracket, rad/s."""
+
+    enabled: bool
+    omega_min_radps: float
+    omega_max_radps: float
+
+
+class PowerModel(NamedTuple):
+    """The absorbed power P1 (W) at shaft speed omega1 (rad/s), its power-law exponent k
+    and the straight-line slope (W s/rad) used when P1 <= 0."""
+
+    omega1_radps: float
+    p1_W: float
+    k: float
+    linear_slope: float
+
+
+class Outputs(NamedTuple):
+    """What the batch kernel writes, per condition i: totals (force, moment about the CG
+    (N, 3); thrust, torque (N,)), the annulus-mean induced velocities (N, n_r), the
+    vortex-ring fraction and convergence flag (N,); with ``store`` the element loads and
+    induced velocities (N, n_r, n_psi) (else (1, 1, 1) placeholders); the shaft speed, match
+    flag and element-solve count (N,); the inflow angles (N, n_r, n_psi); the power-law
+    exponent ``k`` (N,), read as the first guess and written back."""
+
+    store: bool
+    force: np.ndarray
+    moment: np.ndarray
+    thrust: np.ndarray
+    torque: np.ndarray
+    v_mean: np.ndarray
+    vt_mean: np.ndarray
+    vrs_frac: np.ndarray
+    converged: np.ndarray
+    dT: np.ndarray
+    dF: np.ndarray
+    v: np.ndarray
+    vt: np.ndarray
+    omega: np.ndarray
+    match_ok: np.ndarray
+    n_solves: np.ndarray
+    phi: np.ndarray
+    k: np.ndarray
+
 
 @nb.njit(cache=True, inline="always")
-def _section(alpha, cl_row, cd_row, alpha0, dalpha):
-    """Linear lookup on a uniform alpha grid starting at alpha0 (= -pi), wrapped to [-pi, pi)."""
-    a = alpha - alpha0
+def _section(alpha, polar):
+    """(c_l, c_d) of ``polar`` by linear lookup on its uniform alpha grid starting at
+    alpha0 (= -pi), wrapped to [-pi, pi)."""
+    cl_row, cd_row = polar.cl, polar.cd
+    a = alpha - polar.alpha0_rad
     a = a - 2.0 * math.pi * math.floor(a / (2.0 * math.pi))
-    s = a / dalpha
+    s = a / polar.dalpha_rad
     i = int(s)
     n = cl_row.shape[0]
     if i >= n - 1:
@@ -53,8 +198,10 @@ def _section(alpha, cl_row, cd_row, alpha0, dalpha):
 
 
 @nb.njit(cache=True, inline="always")
-def _loss_factor(blades, r, radius, hub_radius, sphi):
-    """Prandtl tip x hub loss F (Prandtl's approximation of Goldstein's solution)."""
+def _loss_factor(disc, r, sphi):
+    """Prandtl tip x hub loss F (Prandtl's approximation of Goldstein's solution) at radius
+    r, m, and inflow-angle sine sphi."""
+    blades, radius, hub_radius = disc.blades, disc.radius_m, disc.hub_radius_m
     s = max(abs(sphi), 1e-6)
     ftip = 0.5 * blades * (radius - r) / (r * s)
     fhub = 0.5 * blades * (r - hub_radius) / (hub_radius * s) if hub_radius > 0.0 else 50.0
@@ -64,9 +211,9 @@ def _loss_factor(blades, r, radius, hub_radius, sphi):
 
 
 @nb.njit(cache=True, inline="always")
-def _element_residual(phi, phi0, v0, va, vip, r, sigma, beta, blades, radius, hub_radius,
-                      cl_row, cd_row, alpha0, dalpha, inv_sound, g_tab):
-    """Normalised residual sigma c_l W/V_0 - 4 F (U_m/W)(w/V_0) at inflow angle phi."""
+def _element_residual(phi, phi0, v0, el, polar, disc, settings):
+    """Normalised residual sigma c_l W/V_0 - 4 F (U_m/W)(w/V_0) of element ``el`` at inflow
+    angle phi (its undisturbed angle phi0 and speed v0)."""
     d = phi - phi0
     cw = math.cos(d)
     sw = math.sin(d)
@@ -74,22 +221,22 @@ def _element_residual(phi, phi0, v0, va, vip, r, sigma, beta, blades, radius, hu
     sphi = math.sin(phi)
     cphi = math.cos(phi)
     v_ax = v0 * sw * cphi
-    cl, cd = _section(beta - phi, cl_row, cd_row, alpha0, dalpha)
-    mach = min(w_res * inv_sound, 0.9)
+    cl, cd = _section(el.beta_rad - phi, polar)
+    mach = min(w_res * settings.inv_sound_spm, 0.9)
     comp = 1.0 / math.sqrt(1.0 - mach * mach)
     cl *= comp
     cd *= comp
-    f = _loss_factor(blades, r, radius, hub_radius, sphi)
-    uax, vrs = axial_flux_velocity(v_ax, va, g_tab)
-    um = math.sqrt(uax * uax + vip * vip)
-    res = sigma * cl * cw - 4.0 * f * (um / max(w_res, 1e-300)) * sw
+    f = _loss_factor(disc, el.r_m, sphi)
+    uax, vrs = axial_flux_velocity(v_ax, el.va_mps, settings.vrs_g)
+    um = math.sqrt(uax * uax + el.vip_mps * el.vip_mps)
+    res = el.sigma * cl * cw - 4.0 * f * (um / max(w_res, 1e-300)) * sw
     return res, w_res, cl, cd, vrs, f
 
 
 @nb.njit(cache=True)
-def _solve_element(va, ut0, vip, r, sigma, beta, blades, radius, hub_radius,
-                   cl_row, cd_row, alpha0, dalpha, inv_sound, g_tab, phi_guess, slope_guess):
-    """Safeguarded secant on phi over the branch where W > 0.
+def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
+    """Safeguarded secant on the inflow angle phi of element ``el`` over the branch where
+    W > 0.
 
     The branch is phi in (phi_0, phi_0 + pi/2) for positive lift at phi_0 (w > 0) and
     (phi_0 - pi/2, phi_0) for negative lift; the residual is sigma c_l(beta - phi_0) > 0 (or
@@ -100,14 +247,15 @@ def _solve_element(va, ut0, vip, r, sigma, beta, blades, radius, hub_radius,
     to regula falsi (Illinois) or bisection. Returns
     (phi, W, v_a, v_t, c_l, c_d, vortex_ring_flag, converged, dR/dphi, F).
     """
+    va, ut0 = el.va_mps, el.ut0_mps
     v0 = math.sqrt(va * va + ut0 * ut0)
     phi0 = math.atan2(va, ut0)
     if v0 < 1e-12:
         return phi0, 0.0, 0.0, 0.0, 0.0, 0.0, False, True, 0.0, 1.0
     # residual at phi0 (no induced velocity): sigma c_l(beta - phi0) times the compressibility
-    cl0, cd0 = _section(beta - phi0, cl_row, cd_row, alpha0, dalpha)
-    mach0 = min(v0 * inv_sound, 0.9)
-    r0 = sigma * cl0 / math.sqrt(1.0 - mach0 * mach0)
+    cl0, cd0 = _section(el.beta_rad - phi0, polar)
+    mach0 = min(v0 * settings.inv_sound_spm, 0.9)
+    r0 = el.sigma * cl0 / math.sqrt(1.0 - mach0 * mach0)
     if r0 == 0.0:
         comp0 = 1.0 / math.sqrt(1.0 - mach0 * mach0)
         return phi0, v0, 0.0, 0.0, cl0 * comp0, cd0 * comp0, False, True, 0.0, 1.0
@@ -129,9 +277,8 @@ def _solve_element(va, ut0, vip, r, sigma, beta, blades, radius, hub_radius,
     w_res = cl = cd = f_loss = 0.0
     vrs = False
     for _ in range(100):
-        fx, w_res, cl, cd, vrs, f_loss = _element_residual(
-            x, phi0, v0, va, vip, r, sigma, beta, blades, radius, hub_radius, cl_row, cd_row,
-            alpha0, dalpha, inv_sound, g_tab)
+        fx, w_res, cl, cd, vrs, f_loss = _element_residual(x, phi0, v0, el, polar, disc,
+                                                           settings)
         ex = x
         if fx == 0.0:
             converged = True
@@ -198,21 +345,24 @@ def _row_at_reynolds(re, re_tab, table):
 
 
 @nb.njit(cache=True)
-def _solve_condition(i, omega, vel, omg, rho, geo, sec, mu, inv_sound, g_tab, store,
-                     force, moment, thrust, torque, v_mean, vt_mean, vrs_frac, conv_out,
-                     el_dT, el_dF, el_v, el_vt, phi_store, warm):
-    """Solve every element of condition i at shaft speed omega (rad/s); return power, W.
+def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out):
+    """Solve every element of condition i of ``cond`` at shaft speed omega (rad/s); return
+    power, W.
 
-    ``geo`` = (e1, e2, e3, rel_pos (disc centre - CG), rotation sign, r, dr, chord, beta,
-    sigma, cos psi, sin psi, blades, radius, hub radius); ``sec`` = (Re table, cl, cd, alpha0,
-    dalpha). Section data at the 75 %-radius Reynolds number, as in the paper (Sec. II).
-    Writes the condition's totals (force, moment about the CG, thrust, torque), the
-    disc-averaged induced velocities, and (if ``store``) the element loads. Each element's
-    inflow angle is kept in ``phi_store``; with ``warm`` it seeds the next solve (power
-    matching), otherwise the neighbouring azimuth's answer does.
+    Section data at the 75 %-radius Reynolds number, as in the paper (Sec. II). Writes the
+    condition's totals (force, moment about the CG, thrust, torque), the disc-averaged
+    induced velocities, and (if ``out.store``) the element loads into ``out``. Each
+    element's inflow angle is kept in ``out.phi``; with ``warm`` it seeds the next solve
+    (power matching), otherwise the neighbouring azimuth's answer does.
     """
-    e1, e2, e3, rel, sgn, r, dr, chord, beta, sigma, cpsi, spsi, blades, radius, hub = geo
-    re_tab, cl_tab, cd_tab, alpha0, dalpha = sec
+    e1, e2, e3, rel, sgn = rotor.e1, rotor.e2, rotor.e3, rotor.rel_m, rotor.sign
+    r, dr, chord, beta, sigma = (rotor.r_m, rotor.dr_m, rotor.chord_m, rotor.beta_rad,
+                                 rotor.sigma)
+    cpsi, spsi = rotor.cos_psi, rotor.sin_psi
+    blades, radius = rotor.blades, rotor.radius_m
+    disc = Disc(blades, radius, rotor.hub_radius_m)
+    vel, omg, rho = cond.vel_mps, cond.rates_radps, cond.rho_kgpm3
+    phi_store = out.phi
     n_r = r.shape[0]
     n_psi = cpsi.shape[0]
     vx, vy, vz = vel[i, 0], vel[i, 1], vel[i, 2]
@@ -227,9 +377,9 @@ def _solve_condition(i, omega, vel, omg, rho, geo, sec, mu, inv_sound, g_tab, st
             i75 = k
     va_c = cx * e1[0] + cy * e1[1] + cz * e1[2]
     w75 = math.sqrt(va_c * va_c + (omega * r[i75]) ** 2)
-    re75 = max(rho[i] * w75 * chord[i75] / mu, 1.0)
-    cl_row = _row_at_reynolds(re75, re_tab, cl_tab)
-    cd_row = _row_at_reynolds(re75, re_tab, cd_tab)
+    re75 = max(rho[i] * w75 * chord[i75] / settings.mu_pas, 1.0)
+    polar = Polar(_row_at_reynolds(re75, sec.re, sec.cl), _row_at_reynolds(re75, sec.re, sec.cd),
+                  sec.alpha0_rad, sec.dalpha_rad)
     fx = fy = fz = mx = my = mz = 0.0
     t_sum = q_sum = 0.0
     n_vrs = 0
@@ -275,8 +425,8 @@ def _solve_condition(i, omega, vel, omg, rho, geo, sec, mu, inv_sound, g_tab, st
             else:
                 guess = phi_prev
             phi, wres, sv, svt, cl, cd, svrs, conv, slope_prev, f_loss = _solve_element(
-                va, ut0, vip, r[k], sigma[k], beta[k], blades, radius, hub, cl_row, cd_row,
-                alpha0, dalpha, inv_sound, g_tab, guess, slope_prev)
+                Element(r[k], sigma[k], beta[k], va, ut0, vip), polar, disc, settings, guess,
+                slope_prev)
             phi_prev = phi
             phi_store[i, k, j] = phi
             sphi = math.sin(phi)
@@ -304,35 +454,37 @@ def _solve_condition(i, omega, vel, omg, rho, geo, sec, mu, inv_sound, g_tab, st
                 n_vrs += 1
             if not conv:
                 all_conv = False
-            if store:
-                el_dT[i, k, j] = dT * blades
-                el_dF[i, k, j] = dF * blades
-                el_v[i, k, j] = sv
-                el_vt[i, k, j] = svt
-        v_mean[i, k] = v_acc / n_psi
-        vt_mean[i, k] = vt_acc / n_psi
-    force[i, 0] = fx
-    force[i, 1] = fy
-    force[i, 2] = fz
-    moment[i, 0] = mx
-    moment[i, 1] = my
-    moment[i, 2] = mz
-    thrust[i] = t_sum
-    torque[i] = q_sum
-    vrs_frac[i] = n_vrs / (n_r * n_psi)
-    conv_out[i] = all_conv
+            if out.store:
+                out.dT[i, k, j] = dT * blades
+                out.dF[i, k, j] = dF * blades
+                out.v[i, k, j] = sv
+                out.vt[i, k, j] = svt
+        out.v_mean[i, k] = v_acc / n_psi
+        out.vt_mean[i, k] = vt_acc / n_psi
+    out.force[i, 0] = fx
+    out.force[i, 1] = fy
+    out.force[i, 2] = fz
+    out.moment[i, 0] = mx
+    out.moment[i, 1] = my
+    out.moment[i, 2] = mz
+    out.thrust[i] = t_sum
+    out.torque[i] = q_sum
+    out.vrs_frac[i] = n_vrs / (n_r * n_psi)
+    out.converged[i] = all_conv
     return q_sum * omega
 
 
 @nb.njit(cache=True)
-def _engine_power(rpm, tau, eng_rpm, eng_full, eng_idle):
-    idle = np.interp(rpm, eng_rpm, eng_idle)
-    return idle + tau * (np.interp(rpm, eng_rpm, eng_full) - idle)
+def _engine_power(rpm, tau, eng):
+    """Power available P_idle + tau (P_full - P_idle) of ``eng`` at rpm and throttle tau, W."""
+    idle = np.interp(rpm, eng.rpm, eng.idle_W)
+    return idle + tau * (np.interp(rpm, eng.rpm, eng.full_W) - idle)
 
 
 @nb.njit(cache=True)
-def _engine_slope(rpm, tau, eng_rpm, eng_full, eng_idle):
+def _engine_slope(rpm, tau, eng):
     """dP_avail/d(rpm) of the piecewise-linear engine curve, W per rev/min."""
+    eng_rpm, eng_full, eng_idle = eng.rpm, eng.full_W, eng.idle_W
     n = eng_rpm.shape[0]
     if rpm <= eng_rpm[0] or rpm >= eng_rpm[n - 1]:
         return 0.0
@@ -346,20 +498,22 @@ def _engine_slope(rpm, tau, eng_rpm, eng_full, eng_idle):
 
 
 @nb.njit(cache=True)
-def _predict_speed(x1, p1, k, linear_slope, tau, lo, hi, eng, rpm_per_rad):
-    """Shaft speed where a model of the absorbed power meets the engine curve.
+def _predict_speed(model, tau, lo, hi, eng):
+    """Shaft speed where ``model`` (a ``PowerModel``) of the absorbed power meets the engine
+    curve ``eng`` at throttle tau.
 
     The absorbed power is modelled as P1 (omega/omega1)^k (k from the last two solves, 3 at
     first: P ~ n^3 at fixed advance ratio) when it is positive, or as a straight line of
     slope ``linear_slope`` (windmilling); the engine curve is exact. A few Newton steps on
-    this cheap scalar model, kept inside [lo, hi].
+    this cheap scalar model, kept inside [lo, hi] (rad/s).
     """
-    eng_rpm, eng_full, eng_idle = eng
+    x1, p1, k, linear_slope = model.omega1_radps, model.p1_W, model.k, model.linear_slope
+    rpm_per_rad = _RPM_PER_RADPS
     x = x1
     for _ in range(30):
         n = x * rpm_per_rad
-        pa = _engine_power(n, tau, eng_rpm, eng_full, eng_idle)
-        dpa = _engine_slope(n, tau, eng_rpm, eng_full, eng_idle) * rpm_per_rad
+        pa = _engine_power(n, tau, eng)
+        dpa = _engine_slope(n, tau, eng) * rpm_per_rad
         if p1 > 0.0:
             pm = p1 * (x / x1) ** k
             dpm = k * pm / x
@@ -381,90 +535,89 @@ def _predict_speed(x1, p1, k, linear_slope, tau, lo, hi, eng, rpm_per_rad):
 
 
 @nb.njit(cache=True, parallel=True)
-def solve_batch(omega_in, throttle, match, omega_min, omega_max, eng, vel, omg, rho, geo, sec,
-                mu, inv_sound, g_tab, store, force, moment, thrust, torque, v_mean, vt_mean,
-                vrs_frac, conv_out, el_dT, el_dF, el_v, el_vt, omega_out, match_ok, n_iter,
-                phi_store, k_io):
-    """Solve N conditions in parallel, at fixed shaft speed or power-matched.
+def solve_batch(cond, match, eng, rotor, sec, settings, out):
+    """Solve the N conditions ``cond`` of ``rotor`` in parallel into ``out``, at fixed shaft
+    speed or power-matched (``match``, a ``PowerMatch``, to the engine ``eng``).
 
-    With ``match`` False, omega_in[i] (rad/s) is the shaft speed. With ``match`` True it is
+    With ``match.enabled`` False, cond.omega_radps[i] is the shaft speed. Otherwise it is
     the first guess, and the kernel finds omega where the absorbed power equals the engine's
-    P_avail(n, tau) = P_idle(n) + tau (P_full(n) - P_idle(n)) (``eng`` = (rpm, full, idle)).
+    P_avail(n, tau) = P_idle(n) + tau (P_full(n) - P_idle(n)).
     Each step solves a cheap model of the absorbed power (a power law through the last two
     solutions, or a line when it is negative) against the exact engine curve; the root is
     kept bracketed (f = P_absorbed - P_avail < 0 at lo, > 0 at hi, so the operating point
     found is a stable one) and a model step outside the bracket is replaced by bisection.
-    Element solutions are warm-started from the previous iterate. ``n_iter`` counts the
-    element solves per condition. ``k_io`` holds the first guess of the power-law exponent
-    dln P/dln omega on entry (3: P ~ n^3 at fixed advance ratio) and the last estimate on
-    exit.
+    Element solutions are warm-started from the previous iterate. ``out.n_solves`` counts
+    the element solves per condition. ``out.k`` holds the first guess of the power-law
+    exponent dln P/dln omega on entry (3: P ~ n^3 at fixed advance ratio) and the last
+    estimate on exit.
     """
-    n = vel.shape[0]
-    eng_rpm, eng_full, eng_idle = eng
-    rpm_per_rad = 60.0 / (2.0 * math.pi)
-    for i in nb.prange(n):
-        x1 = omega_in[i]
-        p1 = _solve_condition(i, x1, vel, omg, rho, geo, sec, mu, inv_sound, g_tab, store,
-                              force, moment, thrust, torque, v_mean, vt_mean, vrs_frac,
-                              conv_out, el_dT, el_dF, el_v, el_vt, phi_store, False)
-        omega_out[i] = x1
-        match_ok[i] = True
-        n_iter[i] = 1
-        if not match:
-            continue
-        tau = min(max(throttle[i], 0.0), 1.0)
-        lo = omega_min
-        hi = omega_max
-        k = k_io[i]
-        slope = k * max(abs(p1), 1.0) / x1
-        x0 = -1.0
-        p0 = 0.0
-        ok = False
-        flo = fhi = 0.0
-        have_lo = have_hi = False
-        f_prev = 1e300
-        side = 0
-        for _it in range(60):
-            pa1 = _engine_power(x1 * rpm_per_rad, tau, eng_rpm, eng_full, eng_idle)
-            f1 = p1 - pa1
-            if abs(f1) <= 1e-7 * (abs(p1) + abs(pa1) + 1.0):
-                ok = True
-                break
-            if f1 > 0.0:
-                hi, fhi = x1, f1
-                have_hi = True
-                if side == 1:
-                    flo *= 0.5  # Illinois: the same end retained twice
-                side = 1
-            else:
-                lo, flo = x1, f1
-                have_lo = True
-                if side == -1:
-                    fhi *= 0.5
-                side = -1
-            if hi - lo < 1e-10 * hi:
-                ok = True
-                break
-            if x0 > 0.0 and x0 != x1:
-                if p0 > 0.0 and p1 > 0.0:
-                    k = math.log(p1 / p0) / math.log(x1 / x0)
-                    k = min(max(k, 0.5), 8.0)
-                slope = (p1 - p0) / (x1 - x0)
-            x2 = _predict_speed(x1, p1, k, slope, tau, lo, hi, eng, rpm_per_rad)
-            if have_lo and have_hi and (abs(f1) > 0.5 * f_prev or not (lo < x2 < hi)):
-                # the model step is not converging fast: regula falsi on the bracket
-                x2 = (lo * fhi - hi * flo) / (fhi - flo)
-            if not (lo < x2 < hi):
-                x2 = 0.5 * (lo + hi)
-            if x2 == x1:
-                break
-            f_prev = abs(f1)
-            x0, p0 = x1, p1
-            x1 = x2
-            p1 = _solve_condition(i, x1, vel, omg, rho, geo, sec, mu, inv_sound, g_tab, store,
-                                  force, moment, thrust, torque, v_mean, vt_mean, vrs_frac,
-                                  conv_out, el_dT, el_dF, el_v, el_vt, phi_store, True)
-            omega_out[i] = x1
-            n_iter[i] += 1
-        match_ok[i] = ok
-        k_io[i] = k
+    for i in nb.prange(cond.vel_mps.shape[0]):
+        _solve_one(i, cond, match, eng, rotor, sec, settings, out)
+
+
+@nb.njit(cache=True)
+def _solve_one(i, cond, match, eng, rotor, sec, settings, out):
+    """Condition i of ``solve_batch`` (the body of its parallel loop, kept out of it: numba
+    0.68 loses writes through a record's array field made in a parallel loop's own body)."""
+    rpm_per_rad = _RPM_PER_RADPS
+    x1 = cond.omega_radps[i]
+    p1 = _solve_condition(i, x1, False, cond, rotor, sec, settings, out)
+    out.omega[i] = x1
+    out.match_ok[i] = True
+    out.n_solves[i] = 1
+    if not match.enabled:
+        return
+    tau = min(max(cond.throttle[i], 0.0), 1.0)
+    lo = match.omega_min_radps
+    hi = match.omega_max_radps
+    k = out.k[i]
+    slope = k * max(abs(p1), 1.0) / x1
+    x0 = -1.0
+    p0 = 0.0
+    ok = False
+    flo = fhi = 0.0
+    have_lo = have_hi = False
+    f_prev = 1e300
+    side = 0
+    for _it in range(60):
+        pa1 = _engine_power(x1 * rpm_per_rad, tau, eng)
+        f1 = p1 - pa1
+        if abs(f1) <= 1e-7 * (abs(p1) + abs(pa1) + 1.0):
+            ok = True
+            break
+        if f1 > 0.0:
+            hi, fhi = x1, f1
+            have_hi = True
+            if side == 1:
+                flo *= 0.5  # Illinois: the same end retained twice
+            side = 1
+        else:
+            lo, flo = x1, f1
+            have_lo = True
+            if side == -1:
+                fhi *= 0.5
+            side = -1
+        if hi - lo < 1e-10 * hi:
+            ok = True
+            break
+        if x0 > 0.0 and x0 != x1:
+            if p0 > 0.0 and p1 > 0.0:
+                k = math.log(p1 / p0) / math.log(x1 / x0)
+                k = min(max(k, 0.5), 8.0)
+            slope = (p1 - p0) / (x1 - x0)
+        x2 = _predict_speed(PowerModel(x1, p1, k, slope), tau, lo, hi, eng)
+        if have_lo and have_hi and (abs(f1) > 0.5 * f_prev or not (lo < x2 < hi)):
+            # the model step is not converging fast: regula falsi on the bracket
+            x2 = (lo * fhi - hi * flo) / (fhi - flo)
+        if not (lo < x2 < hi):
+            x2 = 0.5 * (lo + hi)
+        if x2 == x1:
+            break
+        f_prev = abs(f1)
+        x0, p0 = x1, p1
+        x1 = x2
+        p1 = _solve_condition(i, x1, True, cond, rotor, sec, settings, out)
+        out.omega[i] = x1
+        out.n_solves[i] += 1
+    out.match_ok[i] = ok
+    out.k[i] = k

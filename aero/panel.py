@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -151,31 +152,80 @@ def _lexless(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def _packed(table: SegmentTable) -> tuple:
-    """The table as the compiled kernels take it: structure-of-arrays segments
-    (a_x, a_y, a_z, l_x, l_y, l_z, core^2 |l|^2) with l = b - a, legs (p_x, p_y, p_z, d_x, d_y,
-    d_z, core^2), and each ring's six terms: indices (P, 6) into [segments, legs, a zero slot]
-    and weights (P, 6) = orientation sign / 4 pi (0 for an unused slot)."""
+class Filaments(NamedTuple):
+    """Vortex filaments as structure-of-arrays (F,) each: start point a, m, vector l and core
+    term. A finite segment from a to b: l = b - a, ``core2`` = core^2 |l|^2 (m^4); a
+    semi-infinite leg from a: l its unit direction, ``core2`` = core^2 (m^2)."""
+
+    ax: np.ndarray
+    ay: np.ndarray
+    az: np.ndarray
+    lx: np.ndarray
+    ly: np.ndarray
+    lz: np.ndarray
+    core2: np.ndarray
+
+
+class Filament(NamedTuple):
+    """One row of ``Filaments`` (scalars)."""
+
+    ax: float
+    ay: float
+    az: float
+    lx: float
+    ly: float
+    lz: float
+    core2: float
+
+
+class Point(NamedTuple):
+    """A field point, m (body axes)."""
+
+    x: float
+    y: float
+    z: float
+
+
+class RingTerms(NamedTuple):
+    """The ``SegmentTable`` as the influence kernel takes it: the finite segments ``seg`` and
+    legs ``leg`` (``Filaments``), and each ring's six terms: indices ``idx`` (P, 6) into
+    [segments, legs, a zero slot] and weights ``wgt`` (P, 6) = orientation sign / 4 pi (0 for
+    an unused slot)."""
+
+    seg: Filaments
+    leg: Filaments
+    idx: np.ndarray
+    wgt: np.ndarray
+
+
+def _filaments(a, l_vec, core2) -> Filaments:
+    """``Filaments`` of start points a (F, 3), vectors l (F, 3) and core terms (F,)."""
+    c = np.ascontiguousarray
+    return Filaments(c(a[:, 0]), c(a[:, 1]), c(a[:, 2]), c(l_vec[:, 0]), c(l_vec[:, 1]),
+                     c(l_vec[:, 2]), c(core2))
+
+
+def _packed(table: SegmentTable) -> RingTerms:
+    """The table as the compiled kernels take it (``RingTerms``)."""
     a, b = table.seg_a, table.seg_b
     ln = b - a
-    seg = tuple(np.ascontiguousarray(x) for x in (*a.T, *ln.T,
-                                                  table.seg_core2 * np.sum(ln * ln, axis=1)))
-    leg = tuple(np.ascontiguousarray(x) for x in (*table.leg_p.T, *table.leg_d.T,
-                                                  table.leg_core2))
+    seg = _filaments(a, ln, table.seg_core2 * np.sum(ln * ln, axis=1))
+    leg = _filaments(table.leg_p, table.leg_d, table.leg_core2)
     n_seg, zero = a.shape[0], a.shape[0] + table.leg_p.shape[0]
     idx = np.concatenate([table.ring_seg, np.where(table.ring_leg >= 0, table.ring_leg + n_seg,
                                                    -1)], axis=1)
     wgt = np.concatenate([table.ring_sign, table.ring_leg_sign], axis=1) / _FOUR_PI
     wgt = np.where(idx >= 0, wgt, 0.0)
-    return seg, leg, np.where(idx >= 0, idx, zero), np.ascontiguousarray(wgt)
+    return RingTerms(seg, leg, np.where(idx >= 0, idx, zero), np.ascontiguousarray(wgt))
 
 
 @nb.njit(cache=True, inline="always", fastmath=True)
-def _segment_term(x0, x1, x2, ax, ay, az, lx, ly, lz, lc2):
-    """4 pi x velocity at x of a unit segment from a to a + l with squared core radius
-    lc2 / |l|^2: the vector c = l x (x - a) and the factor k, velocity = c k / 4 pi (Katz &
-    Plotkin Eq. 10.115 with a core, written branch-free)."""
-    r0, r1, r2 = x0 - ax, x1 - ay, x2 - az
+def _segment_term(x, s):
+    """4 pi x velocity at point x of the unit segment s (a ``Filament``) from a to a + l with
+    squared core radius core2 / |l|^2: the vector c = l x (x - a) and the factor k, velocity
+    = c k / 4 pi (Katz & Plotkin Eq. 10.115 with a core, written branch-free)."""
+    lx, ly, lz, lc2 = s.lx, s.ly, s.lz, s.core2
+    r0, r1, r2 = x.x - s.ax, x.y - s.ay, x.z - s.az
     q0, q1, q2 = r0 - lx, r1 - ly, r2 - lz  # x - b
     c0 = ly * r2 - lz * r1
     c1 = lz * r0 - lx * r2
@@ -189,10 +239,11 @@ def _segment_term(x0, x1, x2, ax, ay, az, lx, ly, lz, lc2):
 
 
 @nb.njit(cache=True, inline="always", fastmath=True)
-def _leg_term(x0, x1, x2, px, py, pz, dx, dy, dz, core2):
-    """4 pi x velocity at x of a unit semi-infinite leg from p along the unit d:
-    c = d x (x - p), k = (1 + (x - p).d / |x - p|) / (|c|^2 + core^2)."""
-    r0, r1, r2 = x0 - px, x1 - py, x2 - pz
+def _leg_term(x, s):
+    """4 pi x velocity at point x of the unit semi-infinite leg s (a ``Filament``) from p = a
+    along the unit d = l: c = d x (x - p), k = (1 + (x - p).d / |x - p|) / (|c|^2 + core^2)."""
+    dx, dy, dz, core2 = s.lx, s.ly, s.lz, s.core2
+    r0, r1, r2 = x.x - s.ax, x.y - s.ay, x.z - s.az
     c0 = dy * r2 - dz * r1
     c1 = dz * r0 - dx * r2
     c2 = dx * r1 - dy * r0
@@ -203,11 +254,11 @@ def _leg_term(x0, x1, x2, px, py, pz, dx, dy, dz, core2):
 
 
 @nb.njit(cache=True, inline="always", fastmath=True)
-def _term(is_leg, x0, x1, x2, p0, p1, p2, q0, q1, q2, q3):
-    """``_leg_term`` or ``_segment_term`` at x for one table row."""
+def _term(is_leg, x, s):
+    """``_leg_term`` or ``_segment_term`` at point x for the filament s."""
     if is_leg:
-        return _leg_term(x0, x1, x2, p0, p1, p2, q0, q1, q2, q3)
-    return _segment_term(x0, x1, x2, p0, p1, p2, q0, q1, q2, q3)
+        return _leg_term(x, s)
+    return _segment_term(x, s)
 
 
 @nb.njit(cache=True, inline="always", fastmath=True)
@@ -221,9 +272,11 @@ _BLOCK = 32  # points per block of the influence kernel (its buffers stay in cac
 
 @nb.njit(cache=True, parallel=True, fastmath=True)
 def projected_influence(points, dirs, seg, leg, idx, wgt):
-    """(P, D, M): the velocity induced by each unit ring (+ its wake) at each of M points
-    ``points`` (3, M), projected on D unit directions per point, ``dirs`` (D, 3, M) --
-    ring-major, i.e. the transpose of the influence matrix per direction.
+    """(P, D, M): the velocity induced by each unit ring (+ its wake) of a ``RingTerms``
+    (``seg``, ``leg``, ``idx``, ``wgt``: its fields, as records may not nest in a parallel
+    loop's inputs) at each of M points ``points`` (3, M), projected on D unit directions per
+    point, ``dirs`` (D, 3, M) -- ring-major, i.e. the transpose of the influence matrix per
+    direction.
 
     Blocks of points: every unique segment and leg is evaluated once per point, vectorised
     over the block (structure-of-arrays points) and projected in the same loop (one and two
@@ -231,7 +284,7 @@ def projected_influence(points, dirs, seg, leg, idx, wgt):
     is the weighted sum of its six segment/leg rows (contiguous).
     """
     n_dir, m = dirs.shape[0], points.shape[1]
-    n_seg, n_leg, n_ring = seg[0].shape[0], leg[0].shape[0], idx.shape[0]
+    n_seg, n_leg, n_ring = seg.ax.shape[0], leg.ax.shape[0], idx.shape[0]
     out = np.empty((n_ring, n_dir, m))
     for b in nb.prange((m + _BLOCK - 1) // _BLOCK):
         i0 = b * _BLOCK
@@ -248,23 +301,20 @@ def projected_influence(points, dirs, seg, leg, idx, wgt):
             is_leg = s >= n_seg
             t = s - n_seg if is_leg else s
             tab = leg if is_leg else seg
-            p0, p1, p2, q0, q1, q2, q3 = tab[0][t], tab[1][t], tab[2][t], tab[3][t], \
-                tab[4][t], tab[5][t], tab[6][t]
+            row = Filament(tab.ax[t], tab.ay[t], tab.az[t], tab.lx[t], tab.ly[t], tab.lz[t],
+                           tab.core2[t])
             if n_dir == 1:  # one and two directions: loops the compiler vectorises
                 for ii in range(n):
-                    c0, c1, c2, k = _term(is_leg, x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
-                                          q2, q3)
+                    c0, c1, c2, k = _term(is_leg, Point(x0[ii], x1[ii], x2[ii]), row)
                     buf[0, s, ii] = k * _along(c0, c1, c2, dl, 0, ii)
             elif n_dir == 2:
                 for ii in range(n):
-                    c0, c1, c2, k = _term(is_leg, x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
-                                          q2, q3)
+                    c0, c1, c2, k = _term(is_leg, Point(x0[ii], x1[ii], x2[ii]), row)
                     buf[0, s, ii] = k * _along(c0, c1, c2, dl, 0, ii)
                     buf[1, s, ii] = k * _along(c0, c1, c2, dl, 1, ii)
             else:
                 for ii in range(n):
-                    c0, c1, c2, k = _term(is_leg, x0[ii], x1[ii], x2[ii], p0, p1, p2, q0, q1,
-                                          q2, q3)
+                    c0, c1, c2, k = _term(is_leg, Point(x0[ii], x1[ii], x2[ii]), row)
                     for d in range(n_dir):
                         buf[d, s, ii] = k * _along(c0, c1, c2, dl, d, ii)
         for d in range(n_dir):
@@ -278,6 +328,11 @@ def projected_influence(points, dirs, seg, leg, idx, wgt):
                     row[i0 + ii] = (w0 * b0[ii] + w1 * b1[ii] + w2 * b2[ii] + w3 * b3[ii]
                                     + w4 * b4[ii] + w5 * b5[ii])
     return out
+
+
+def ring_influence(points, dirs, terms: RingTerms) -> np.ndarray:
+    """``projected_influence`` of the rings ``terms``."""
+    return projected_influence(points, dirs, terms.seg, terms.leg, terms.idx, terms.wgt)
 
 
 def wake_directions(mesh: Mesh, freestream_dir) -> np.ndarray:
@@ -331,19 +386,19 @@ def _bound_frames(mesh: Mesh) -> tuple:
     return mid, vec, u, cross(along, u)
 
 
-def _ring_rows(packed: tuple, rows: np.ndarray) -> tuple:
+def _ring_rows(packed: RingTerms, rows: np.ndarray) -> RingTerms:
     """``_packed`` restricted to the rings ``rows``: only the segments they use (renumbered),
     every leg, their index and weight rows. Each term is the same function of its own
     segment, so the kernel gives these rings' rows bit for bit as with the whole table."""
-    seg, leg, idx, wgt = packed
-    n_seg, n_leg = seg[0].shape[0], leg[0].shape[0]
-    sub = idx[rows]
+    seg, leg = packed.seg, packed.leg
+    n_seg, n_leg = seg.ax.shape[0], leg.ax.shape[0]
+    sub = packed.idx[rows]
     used = np.unique(sub[sub < n_seg])
     new = np.empty(n_seg + n_leg + 1, dtype=np.int64)
     new[used] = np.arange(used.size)
     new[n_seg:] = used.size + np.arange(n_leg + 1)  # legs, then the zero slot
-    return (tuple(np.ascontiguousarray(x[used]) for x in seg), leg,
-            np.ascontiguousarray(new[sub]), np.ascontiguousarray(wgt[rows]))
+    return RingTerms(Filaments(*(np.ascontiguousarray(x[used]) for x in seg)), leg,
+                     np.ascontiguousarray(new[sub]), np.ascontiguousarray(packed.wgt[rows]))
 
 
 @dataclass(eq=False)
@@ -368,16 +423,16 @@ class MeshInfluence:
         dirs = (np.ascontiguousarray(mesh.normal.T)[None],
                 np.ascontiguousarray(np.stack([u.T, w.T])))
         if self.normal_wash_t is None:
-            a_t = projected_influence(points[0], dirs[0], *packed)
-            v_bound = projected_influence(points[1], dirs[1], *packed)
+            a_t = ring_influence(points[0], dirs[0], packed)
+            v_bound = ring_influence(points[1], dirs[1], packed)
             if self.keep:
                 self.normal_wash_t, self.bound_t = a_t.copy(), v_bound
             return a_t, v_bound
         rows = np.flatnonzero(mesh.trailing)
         part = _ring_rows(packed, rows)
         a_t, v_bound = self.normal_wash_t.copy(), self.bound_t.copy()
-        a_t[rows] = projected_influence(points[0], dirs[0], *part)
-        v_bound[rows] = projected_influence(points[1], dirs[1], *part)
+        a_t[rows] = ring_influence(points[0], dirs[0], part)
+        v_bound[rows] = ring_influence(points[1], dirs[1], part)
         return a_t, v_bound
 
 
@@ -465,16 +520,41 @@ class PanelSystem:
             along_u, along_w = scale * (on_w[rows] + induced[:, n:]), -scale * (
                 on_u[rows] + induced[:, :n])
             return along_u[..., None] * self.bound_u + along_w[..., None] * self.bound_w
-        return _kutta_joukowski(gamma, self.upstream, induced, on_u, on_w, rows,
-                                float(density_kgpm3), np.linalg.norm(self.bound_vec_m, axis=1),
-                                self.bound_u, self.bound_w)
+        bound = BoundSegments(self.upstream, np.linalg.norm(self.bound_vec_m, axis=1),
+                              self.bound_u, self.bound_w)
+        return _kutta_joukowski(gamma, induced, BoundOnset(on_u, on_w, rows),
+                                float(density_kgpm3), bound)
+
+
+class BoundSegments(NamedTuple):
+    """The bound segments as ``_kutta_joukowski`` takes them: the upstream panel (P,) (-1:
+    none), the length |l| (P,), m, and the unit vectors u, w (P, 3) across each."""
+
+    upstream: np.ndarray
+    length_m: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
+
+
+class BoundOnset(NamedTuple):
+    """The onset at the bound midpoints along u and w (F, P), m/s, and each case's row of
+    them ``rows`` (K,)."""
+
+    on_u: np.ndarray
+    on_w: np.ndarray
+    rows: np.ndarray
 
 
 @nb.njit(cache=True)
-def _kutta_joukowski(gamma, upstream, induced, on_u, on_w, rows, rho, length, bound_u, bound_w):
+def _kutta_joukowski(gamma, induced, onset, rho, bound):
     """``PanelSystem.bound_loads`` after the induced velocities, fused (no temporaries), each
     value by the numpy form's operations in its order (strict IEEE, no contraction):
-    g_b = gamma - gamma_upstream (or - 0), s = rho g_b |l|, F = (s v_w) u + (-s v_u) w."""
+    g_b = gamma - gamma_upstream (or - 0), s = rho g_b |l|, F = (s v_w) u + (-s v_u) w.
+
+    Parameters: gamma (K, P) ring strengths; induced (K, 2 P) induced velocity along u then
+    w; ``onset`` a ``BoundOnset``; rho density, kg/m^3; ``bound`` the ``BoundSegments``."""
+    upstream, length, bound_u, bound_w = bound.upstream, bound.length_m, bound.u, bound.w
+    on_u, on_w, rows = onset.on_u, onset.on_w, onset.rows
     k, n = gamma.shape
     out = np.empty((k, n, 3))
     for i in range(k):

@@ -270,25 +270,25 @@ def solve(model: PropellerModel, velocity_body_mps, *, rpm=None, throttle=None,
             coarse = _coarse_model(model)
             pre = _run_kernel(coarse, vel, omg, rho, cg_m, np.full(n, 5000.0 / _RPM_PER_RADPS),
                               tau, eng, False, k0.copy())
-            omega0, k0 = pre["omega"], pre["k"]
+            omega0, k0 = pre.omega, pre.k
         out = _run_kernel(model, vel, omg, rho, cg_m, omega0, tau, eng, store_elements, k0)
-    omega = out["omega"]
+    omega = out.omega
     e1 = model.frame[0]
     rel = np.asarray(prop.position_m, float) - np.asarray(cg_m, float)
     v_centre = vel + cross(omg, rel)  # vehicle velocity through the air at the disc centre
     return PropellerSolution(
-        model=model, rpm=omega * _RPM_PER_RADPS, thrust_N=out["thrust"],
-        torque_Nm=out["torque"], power_W=out["torque"] * omega, force_body_N=out["force"],
-        moment_body_Nm=out["moment"], axial_inflow_mps=v_centre @ e1,
+        model=model, rpm=omega * _RPM_PER_RADPS, thrust_N=out.thrust,
+        torque_Nm=out.torque, power_W=out.torque * omega, force_body_N=out.force,
+        moment_body_Nm=out.moment, axial_inflow_mps=v_centre @ e1,
         inplane_inflow_mps=np.linalg.norm(v_centre - np.outer(v_centre @ e1, e1), axis=1),
-        density_kgpm3=rho, v_axial_disc_mps=out["v_mean"],
-        v_tangential_disc_mps=out["vt_mean"],
-        dT_dr_Npm=out["dT"] if store_elements else None,
-        dFip_dr_Npm=out["dF"] if store_elements else None,
-        v_axial_mps=out["v"] if store_elements else None,
-        v_tangential_mps=out["vt"] if store_elements else None,
-        vortex_ring_fraction=out["vrs"], converged=out["conv"] & out["match"],
-        n_solves=out["n_solves"],
+        density_kgpm3=rho, v_axial_disc_mps=out.v_mean,
+        v_tangential_disc_mps=out.vt_mean,
+        dT_dr_Npm=out.dT if store_elements else None,
+        dFip_dr_Npm=out.dF if store_elements else None,
+        v_axial_mps=out.v if store_elements else None,
+        v_tangential_mps=out.vt if store_elements else None,
+        vortex_ring_fraction=out.vrs_frac, converged=out.converged & out.match_ok,
+        n_solves=out.n_solves,
     )
 
 
@@ -305,56 +305,55 @@ def _w(x) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=64)
-def _kernel_model(model: PropellerModel) -> tuple:
-    """The model's arrays as the kernel takes them (``_w`` copies, which it only reads):
-    (e1, e2, e3, the blade and azimuth arrays, the section tables), made once per model
-    rather than at every call."""
+def _kernel_model(model: PropellerModel) -> tuple[bem_kernel.Rotor, bem_kernel.Sections]:
+    """The model as the kernel takes it (``_w`` copies, which it only reads), made once per
+    model rather than at every call; the rotor's ``rel_m`` (disc centre - CG) is the
+    caller's to set."""
+    prop = model.propeller
     e1, e2, e3 = (_w(e) for e in model.frame)
-    blade = (_w(model.r_m), _w(model.dr_m), _w(model.chord_m), _w(model.beta_rad),
-             _w(model.sigma), _w(np.cos(model.psi_rad)), _w(np.sin(model.psi_rad)))
-    sec = (_w(model.re_table), _w(model.cl_table), _w(model.cd_table), model.alpha0_rad,
-           model.dalpha_rad)
-    return (e1, e2, e3), blade, sec
+    rotor = bem_kernel.Rotor(
+        e1=e1, e2=e2, e3=e3, rel_m=_w(np.zeros(3)), sign=prop.rotation.sign, r_m=_w(model.r_m),
+        dr_m=_w(model.dr_m), chord_m=_w(model.chord_m), beta_rad=_w(model.beta_rad),
+        sigma=_w(model.sigma), cos_psi=_w(np.cos(model.psi_rad)),
+        sin_psi=_w(np.sin(model.psi_rad)), blades=float(prop.blades), radius_m=prop.radius_m,
+        hub_radius_m=prop.hub_radius_m)
+    sec = bem_kernel.Sections(_w(model.re_table), _w(model.cl_table), _w(model.cd_table),
+                              model.alpha0_rad, model.dalpha_rad)
+    return rotor, sec
 
 
 @functools.lru_cache(maxsize=64)
-def _kernel_engine(eng: EngineCurve | None) -> tuple:
+def _kernel_engine(eng: EngineCurve | None) -> bem_kernel.EngineTable:
     """The engine curve's arrays as the kernel takes them (a placeholder without one)."""
     if eng is None:
-        return np.array([0.0, 1.0]), np.zeros(2), np.zeros(2)
-    return _w(eng.rpm), _w(eng.power_full_W), _w(eng.power_idle_W)
+        return bem_kernel.EngineTable(np.array([0.0, 1.0]), np.zeros(2), np.zeros(2))
+    return bem_kernel.EngineTable(_w(eng.rpm), _w(eng.power_full_W), _w(eng.power_idle_W))
 
 
-def _run_kernel(model: PropellerModel, vel, omg, rho, cg_m, omega0, tau, eng, store, k0):
-    """One call of the compiled batch kernel; returns its output arrays by name."""
+def _run_kernel(model: PropellerModel, vel, omg, rho, cg_m, omega0, tau, eng, store,
+                k0) -> bem_kernel.Outputs:
+    """One call of the compiled batch kernel; returns its output arrays."""
     prop = model.propeller
     n = vel.shape[0]
-    (e1, e2, e3), blade, sec = _kernel_model(model)
-    rel = _w(np.asarray(prop.position_m, float) - np.asarray(cg_m, float))
-    geo = (e1, e2, e3, rel, prop.rotation.sign, *blade, float(prop.blades), prop.radius_m,
-           prop.hub_radius_m)
-    match = eng is not None
-    eng_arrays = _kernel_engine(eng)
-    rpm_hi = float(eng.rpm[-1]) * 1.5 if match else 1e6
+    rotor, sec = _kernel_model(model)
+    rotor = rotor._replace(rel_m=_w(np.asarray(prop.position_m, float)
+                                    - np.asarray(cg_m, float)))
+    enabled = eng is not None
+    rpm_hi = float(eng.rpm[-1]) * 1.5 if enabled else 1e6
+    match = bem_kernel.PowerMatch(enabled, 50.0 / _RPM_PER_RADPS, rpm_hi / _RPM_PER_RADPS)
+    cond = bem_kernel.Conditions(_w(omega0), np.zeros(n) if tau is None else _w(tau), _w(vel),
+                                 _w(omg), _w(rho))
+    settings = bem_kernel.Settings(MU0_PAS, 1.0 / SOUND_SPEED0_MPS, vortex_ring.VRS_G)
     n_r, n_psi = model.n_radial, model.n_azimuth
     el_shape = (n, n_r, n_psi) if store else (1, 1, 1)
-    out = {
-        "force": np.zeros((n, 3)), "moment": np.zeros((n, 3)), "thrust": np.zeros(n),
-        "torque": np.zeros(n), "v_mean": np.zeros((n, n_r)), "vt_mean": np.zeros((n, n_r)),
-        "vrs": np.zeros(n), "conv": np.zeros(n, dtype=np.bool_),
-        "dT": np.zeros(el_shape), "dF": np.zeros(el_shape), "v": np.zeros(el_shape),
-        "vt": np.zeros(el_shape), "omega": np.zeros(n), "match": np.zeros(n, dtype=np.bool_),
-        "n_solves": np.zeros(n, dtype=np.int64), "phi": np.zeros((n, n_r, n_psi)),
-        "k": _w(k0),
-    }
-    bem_kernel.solve_batch(
-        _w(omega0), np.zeros(n) if tau is None else _w(tau), match,
-        50.0 / _RPM_PER_RADPS, rpm_hi / _RPM_PER_RADPS, eng_arrays, _w(vel), _w(omg), _w(rho),
-        geo, sec,
-        MU0_PAS, 1.0 / SOUND_SPEED0_MPS, vortex_ring.VRS_G, store, out["force"], out["moment"],
-        out["thrust"], out["torque"], out["v_mean"], out["vt_mean"], out["vrs"], out["conv"],
-        out["dT"], out["dF"], out["v"], out["vt"], out["omega"], out["match"],
-        out["n_solves"], out["phi"], out["k"])
+    out = bem_kernel.Outputs(
+        store=bool(store), force=np.zeros((n, 3)), moment=np.zeros((n, 3)), thrust=np.zeros(n),
+        torque=np.zeros(n), v_mean=np.zeros((n, n_r)), vt_mean=np.zeros((n, n_r)),
+        vrs_frac=np.zeros(n), converged=np.zeros(n, dtype=np.bool_), dT=np.zeros(el_shape),
+        dF=np.zeros(el_shape), v=np.zeros(el_shape), vt=np.zeros(el_shape),
+        omega=np.zeros(n), match_ok=np.zeros(n, dtype=np.bool_),
+        n_solves=np.zeros(n, dtype=np.int64), phi=np.zeros((n, n_r, n_psi)), k=_w(k0))
+    bem_kernel.solve_batch(cond, match, _kernel_engine(eng), rotor, sec, settings, out)
     return out
 
 

@@ -139,7 +139,7 @@ def test_flow_rotation_matches_deflected_panels():
 def test_kutta_joukowski_kernel_is_the_numpy_form_bit_for_bit():
     """The compiled ``bound_loads`` tail (``_kutta_joukowski``) gives the bits of the numpy
     operations it fuses, control cases sharing an onset row included."""
-    from aero.panel import _kutta_joukowski
+    from aero.panel import BoundOnset, BoundSegments, _kutta_joukowski
 
     rng = np.random.default_rng(5)
     k, n, f = 33, 157, 9
@@ -161,5 +161,6 @@ def test_kutta_joukowski_kernel_is_the_numpy_form_bit_for_bit():
     for c in range(3):
         np.multiply(along_u, bu[:, c], out=want[..., c])
         want[..., c] += along_w * bw[:, c]
-    got = _kutta_joukowski(gamma, upstream, induced, on_u, on_w, rows, rho, length, bu, bw)
+    got = _kutta_joukowski(gamma, induced, BoundOnset(on_u, on_w, rows), rho,
+                           BoundSegments(upstream, length, bu, bw))
     assert got.tobytes() == want.tobytes()

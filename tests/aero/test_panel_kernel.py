@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aero.panel import SegmentTable, _packed, projected_influence
+from aero.panel import SegmentTable, _packed, ring_influence
 
 A = 0.8  # ring side, m
 
@@ -36,7 +36,7 @@ def _leg() -> SegmentTable:
 def _velocity(table, points):
     pts = np.ascontiguousarray(np.asarray(points, float).T)
     dirs = np.ascontiguousarray(np.broadcast_to(np.eye(3)[:, :, None], (3, 3, pts.shape[1])))
-    return projected_influence(pts, dirs, *_packed(table))[0].T  # (M, 3)
+    return ring_influence(pts, dirs, _packed(table))[0].T  # (M, 3)
 
 
 def test_square_ring_centre_velocity():
@@ -65,8 +65,8 @@ def test_one_two_and_three_directions_agree():
     v = _velocity(table, pts)
     p = np.ascontiguousarray(pts.T)
     packed = _packed(table)
-    one = projected_influence(p, np.ascontiguousarray(d[:1].transpose(0, 2, 1)), *packed)
-    two = projected_influence(p, np.ascontiguousarray(d.transpose(0, 2, 1)), *packed)
+    one = ring_influence(p, np.ascontiguousarray(d[:1].transpose(0, 2, 1)), packed)
+    two = ring_influence(p, np.ascontiguousarray(d.transpose(0, 2, 1)), packed)
     np.testing.assert_allclose(one[0, 0], np.sum(v * d[0], axis=1), rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(two[0, 1], np.sum(v * d[1], axis=1), rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(two[0, 0], one[0, 0], rtol=1e-14, atol=1e-16)

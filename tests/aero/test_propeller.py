@@ -26,7 +26,7 @@ from aero import vortex_ring
 from aero.geometry import Rotation
 from twing_sim.vehicle.model import load_propeller, load_vehicle
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"  # tests/data
 G0 = 9.80665
 HALF_WEIGHT_N = 29.48 * G0 / 2.0  # Table 2: 29.48 kg, two propellers
 FT = 0.3048
