@@ -46,6 +46,8 @@ from aero.viscous import body_parasite_drag, viscous_correction
 #: Auxiliary flow cases, their perturbation and its SI unit.
 FLOW_CASES = (("V", "m/s"), ("alpha", "rad"), ("beta", "rad"), ("p", "rad/s"),
               ("q", "rad/s"), ("r", "rad/s"), ("throttle", "1"), ("throttle_diff", "1"))
+#: The flow cases solved per condition: the fundamental, then the ``FLOW_CASES``.
+N_FLOW = 1 + len(FLOW_CASES)
 
 
 @dataclass(frozen=True)
@@ -144,11 +146,11 @@ def _flow_perturbations(cond: FlightCondition, st: CaseSettings, n_props: int,
     base = (cond.airspeed_mps, cond.alpha_rad, cond.beta_rad)
     rows = [base, (base[0] + st.d_airspeed_mps, *base[1:]),
             (base[0], base[1] + st.d_angle_rad, base[2]),
-            (base[0], base[1], base[2] + st.d_angle_rad)] + [base] * 5
+            (base[0], base[1], base[2] + st.d_angle_rad)] + [base] * (N_FLOW - 4)
     vel = P.flight_condition_velocity(*np.array(rows).T)
-    rates = np.zeros((9, 3))
+    rates = np.zeros((N_FLOW, 3))
     rates[4, 0] = rates[5, 1] = rates[6, 2] = st.d_rate_radps
-    tau = np.full((9, n_props), cond.throttle)
+    tau = np.full((N_FLOW, n_props), cond.throttle)
     h = st.d_throttle
     # symmetric throttle: a forward step, or a backward one at full throttle
     t_step = h if cond.throttle + h <= 1.0 else -h
@@ -370,7 +372,7 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     key = (id(geometry), settings.grid, edges, tuple(free_dir.tolist()))
     mesh, system = cache.system(key, lambda: _panel_system(geometry, settings.grid, edges,
                                                            free_dir, cache))
-    # onset at control points and bound midpoints for the 9 flow cases
+    # onset at control points and bound midpoints for the N_FLOW flow cases
     arms, wet, frames = cache.onset_points(mesh, lambda: _onset_points(geometry, mesh, system))
     onset = -(vel[:, None, :] + cross(rates[:, None, :], arms))
     if props:
@@ -386,7 +388,7 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     n_ctrl = len(mesh.control_names)
     controls = {}
     names = ["fundamental"] + [n for n, _ in FLOW_CASES]
-    deflect = [np.zeros(n_ctrl)] * 9
+    deflect = [np.zeros(n_ctrl)] * N_FLOW
     limits = {cs.name: cs.max_deflection_rad for s in geometry.surfaces
               for cs in s.control_surfaces}
     for c, cname in enumerate(mesh.control_names):
@@ -401,7 +403,7 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                 deflect.append(v)
                 names.append(f"{cname}@{np.degrees(sgn * d):+g}")
     deflect = np.array(deflect)
-    k_flow = 9
+    k_flow = N_FLOW
     n_cases = len(names)
     # the control cases see the fundamental onset: loads and corrections project it once
     onset_case = np.r_[np.arange(k_flow), np.zeros(n_cases - k_flow, dtype=int)]
@@ -411,8 +413,8 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     visc = viscous_correction(mesh, f_inv, onset_mid, deflect, cond.density_kgpm3,
                               onset_case=onset_case)
     arm = system.bound_mid_m - cg
-    prop_f = np.sum([s.force_body_N for s in sols], axis=0) if sols else np.zeros((9, 3))
-    prop_m = np.sum([s.moment_body_Nm for s in sols], axis=0) if sols else np.zeros((9, 3))
+    prop_f = np.sum([s.force_body_N for s in sols], axis=0) if sols else np.zeros((N_FLOW, 3))
+    prop_m = np.sum([s.moment_body_Nm for s in sols], axis=0) if sols else np.zeros((N_FLOW, 3))
     prop_f_all = np.concatenate([prop_f, np.repeat(prop_f[:1], n_cases - k_flow, 0)])
     prop_m_all = np.concatenate([prop_m, np.repeat(prop_m[:1], n_cases - k_flow, 0)])
     fi = _panel_sum(f_inv) + prop_f_all
@@ -434,7 +436,7 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
         condition=cond, case_names=tuple(names), inviscid_force_N=fi, inviscid_moment_Nm=mi,
         viscous_force_N=fv, viscous_moment_Nm=mv, propeller_force_N=prop_f,
         propeller_moment_Nm=prop_m,
-        propeller_rpm=np.stack([s.rpm for s in sols], 1) if sols else np.zeros((9, 0)),
-        propeller_power_W=np.stack([s.power_W for s in sols], 1) if sols else np.zeros((9, 0)),
+        propeller_rpm=np.stack([s.rpm for s in sols], 1) if sols else np.zeros((N_FLOW, 0)),
+        propeller_power_W=np.stack([s.power_W for s in sols], 1) if sols else np.zeros((N_FLOW, 0)),
         mesh=mesh,
         n_panels=mesh.n_panels, seconds=time.perf_counter() - t0, strips=strips)
