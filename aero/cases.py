@@ -30,7 +30,7 @@ import numba as nb
 import numpy as np
 
 from aero import propeller as P
-from aero.geometry import AeroGeometry, SurfaceKind
+from aero.geometry import AeroGeometry, SurfaceKind, wing_midchord_distance
 from aero.mesh import Grid, Mesh, SlipstreamEdge, build_mesh
 from aero.panel import MeshInfluence, PanelSystem, ring_segments, rotated_normals
 from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
@@ -174,13 +174,10 @@ def _flow_perturbations(cond: FlightCondition, st: CaseSettings, n_props: int,
 
 
 def wing_distance(geometry: AeroGeometry, prop) -> float:
-    """Distance s from the disc to the wing mid-chord along the thrust axis, m (Eq. 1)."""
-    wings = [s for s in geometry.surfaces if s.kind is SurfaceKind.WING]
-    if not wings:
-        return 0.0
-    w = wings[0]
-    mid_x = w.root_le_m[0] - 0.5 * 0.5 * (w.root_chord_m + w.tip_chord_m)
-    return float(max(prop.position_m[0] - mid_x, 0.0))
+    """Eq. 1's s as the panel cases use it (``aero.geometry.wing_midchord_distance``), m: 0
+    without a wing or where its mid-chord is not behind the disc (k_d = 1, no contraction)."""
+    s = wing_midchord_distance(geometry, prop)
+    return 0.0 if s is None else max(s, 0.0)
 
 
 def reference_edges(geometry: AeroGeometry) -> tuple[SlipstreamEdge, ...]:

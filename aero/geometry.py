@@ -9,6 +9,7 @@ This module imports nothing else of the project (floor 1 of DESIGN.md).
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -281,6 +282,26 @@ class AeroGeometry:
     reference_area_m2: float = 1.0
     reference_chord_m: float = 1.0
     reference_span_m: float = 1.0
+
+
+def wing_midchord_distance(geometry: AeroGeometry, prop: Propeller) -> float | None:
+    """Eq. 1's distance s from the disc to the wing mid-chord, m: along the thrust axis
+    (positive behind the disc), to the mid-chord of the first WING surface at the disc
+    centre's spanwise station (taper and sweep included); None without a wing. For the
+    demonstrator s = 0.320 + 0.336/2 = 0.488 m (1.6 ft, DESIGN.md)."""
+    wing = next((s for s in geometry.surfaces if s.kind is SurfaceKind.WING), None)
+    if wing is None:
+        return None
+    root = np.asarray(wing.root_le_m, float)
+    centre = np.asarray(prop.position_m, float)
+    eta = 0.0
+    if not wing.vertical and wing.semispan_m > 0.0:
+        eta = float(np.clip(abs(centre[1] - root[1]) / wing.semispan_m, 0.0, 1.0))
+    x_le = root[0] - eta * wing.semispan_m * math.tan(wing.sweep_le_rad)
+    chord = wing.root_chord_m + eta * (wing.tip_chord_m - wing.root_chord_m)
+    mid = np.array([x_le - 0.5 * chord, centre[1], root[2]])
+    axis = np.asarray(prop.axis, float)
+    return float(np.dot(centre - mid, axis / np.linalg.norm(axis)))
 
 
 #: Names of the section tables shipped in ``aero/data`` (``aero.airfoil.load_section``).

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aero.geometry import AeroGeometry, Propeller, SurfaceKind
+from aero.geometry import AeroGeometry, Propeller, wing_midchord_distance
 from aero.propeller import (
     RHO0_KGPM3,
     PropellerModel,
@@ -128,25 +128,6 @@ def conditions_from_args(args: argparse.Namespace) -> Conditions:
 
 
 # --------------------------------------------------------------------------- geometry
-def wing_midchord_distance(geometry: AeroGeometry, prop: Propeller) -> float | None:
-    """Distance s from the disc to the mid-chord of the first WING surface, along the thrust
-    axis (positive behind the disc), at the disc centre's spanwise station; None without a
-    wing. For the demonstrator s = 0.320 + 0.336/2 = 0.488 m (1.6 ft, DESIGN.md)."""
-    wing = next((s for s in geometry.surfaces if s.kind is SurfaceKind.WING), None)
-    if wing is None:
-        return None
-    root = np.asarray(wing.root_le_m, float)
-    centre = np.asarray(prop.position_m, float)
-    eta = 0.0
-    if not wing.vertical and wing.semispan_m > 0.0:
-        eta = float(np.clip(abs(centre[1] - root[1]) / wing.semispan_m, 0.0, 1.0))
-    x_le = root[0] - eta * wing.semispan_m * math.tan(wing.sweep_le_rad)
-    chord = wing.root_chord_m + eta * (wing.tip_chord_m - wing.root_chord_m)
-    mid = np.array([x_le - 0.5 * chord, centre[1], root[2]])
-    axis = np.asarray(prop.axis, float)
-    return float(np.dot(centre - mid, axis / np.linalg.norm(axis)))
-
-
 @dataclass(frozen=True)
 class Source:
     label: str
