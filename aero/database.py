@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib
 import json
 import os
 import pickle
@@ -328,16 +329,59 @@ def _atomic_write(path: Path, data: bytes) -> None:
 
 
 # --------------------------------------------------------------------------- build
+#: The module-level constants that change the solver's results, as (module, name): with
+#: ``SOLVER_VERSION``, the ``CaseSettings`` defaults and the shipped data files they make up
+#: ``solver_fingerprint``. A new constant of that kind is added here.
+NUMERICAL_CONSTANTS = (
+    ("aero.airfoil", "ALPHA_STEP_DEG"), ("aero.airfoil", "MACH_CLIP"),
+    ("aero.airfoil", "_ETA_CF"), ("aero.airfoil", "_ETA_DELTA_DEG"), ("aero.airfoil", "_ETA"),
+    ("aero.airfoil", "_DELTA_MAX_DEG"), ("aero.airfoil", "_DCLMAX_BASE"),
+    ("aero.airfoil", "_K1_CF"), ("aero.airfoil", "_K1"), ("aero.airfoil", "_K2_DELTA_DEG"),
+    ("aero.airfoil", "_K2"),
+    ("aero.propeller", "RHO0_KGPM3"), ("aero.propeller", "MU0_PAS"),
+    ("aero.propeller", "SOUND_SPEED0_MPS"),
+    ("aero.vortex_ring", "VRS_COEFFICIENTS"), ("aero.vortex_ring", "_N_VRS_TABLE"),
+    ("aero.propeller_cache", "KEY_DECIMALS"),
+    ("aero.slipstream", "K_V_MIN"), ("aero.slipstream", "K_V_MAX"),
+    ("aero.slipstream", "SLIPSTREAM_VALIDITY_LIMIT"),
+    ("aero.mesh", "NAMED_GRIDS"), ("aero.panel", "CORE_FRACTION"),
+    ("aero.viscous", "MU_AIR_PAS"), ("aero.viscous", "STILL_AIR_MPS"),
+    ("aero.viscous", "STALL_RAMP_RAD"), ("aero.viscous", "LIFT_FLOOR"),
+    ("aero.viscous", "CD_CROSSFLOW_ROUND"), ("aero.viscous", "CD_CROSSFLOW_DIAMOND"),
+    ("aero.cases", "FLOW_CASES"),
+    ("aero.envelope", "FORCE_MIRROR"), ("aero.envelope", "MOMENT_MIRROR"),
+    ("aero.envelope", "RATE_CASES"), ("aero.envelope", "RATE_PARITY"),
+    ("aero.database", "DENSITY_KGPM3"), ("aero.database", "FORMAT_VERSION"),
+)
+
+
+def _value_bytes(value) -> bytes:
+    """A value's exact content: an array's dtype, shape and bytes, else its repr (floats
+    round-trip exactly)."""
+    if isinstance(value, np.ndarray):
+        return f"{value.dtype.str}{value.shape}".encode() + value.tobytes()
+    return repr(value).encode()
+
+
 @functools.lru_cache(maxsize=1)
 def solver_fingerprint() -> str:
-    """sha256 of the solver's sources and shipped data (``aero/*.py`` but the plotting
-    modules, ``aero/data``): results (and cached databases) follow any change to them, also
-    one that did not bump ``SOLVER_VERSION``."""
-    root = Path(aero.__file__).resolve().parent
-    files = sorted(p for p in root.glob("*.py") if not p.name.startswith("plotting"))
-    files += sorted(p for p in (root / "data").rglob("*") if p.is_file())
-    digest = hashlib.sha256()
-    for f in files:
+    """sha256 of what the solver's results depend on besides its inputs: ``SOLVER_VERSION``,
+    the ``NUMERICAL_CONSTANTS``, the ``CaseSettings`` defaults and the content of the
+    shipped data files (``aero/data``). Cached databases and build checkpoints are keyed by
+    it; a docstring, comment or refactoring edit leaves it (and them) alone.
+
+    A developer who changes the numerics in any other way (an algorithm, a tolerance or
+    iteration limit inside a kernel, a discretisation) bumps ``aero.SOLVER_VERSION``: nothing
+    else tells the caches that the results changed. (Computed once per process:
+    ``solver_fingerprint.cache_clear()`` after changing a constant at run time.)
+    """
+    digest = hashlib.sha256(b"solver " + aero.SOLVER_VERSION.encode() + b"\0")
+    for module, name in NUMERICAL_CONSTANTS:
+        value = getattr(importlib.import_module(module), name)
+        digest.update(f"{module}.{name}=".encode() + _value_bytes(value) + b"\0")
+    digest.update(b"CaseSettings=" + repr(CaseSettings()).encode() + b"\0")
+    root = Path(aero.__file__).resolve().parent / "data"
+    for f in sorted(p for p in root.rglob("*") if p.is_file()):
         digest.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes())
     return digest.hexdigest()
 

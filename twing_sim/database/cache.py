@@ -1,11 +1,15 @@
 """The aero-database cache: the one place where the plant calls the solver (DESIGN.md floor 3).
 
 Databases live in ``platformdirs.user_cache_dir("twing-sim")`` (or ``$TWING_SIM_CACHE_DIR``),
-one file per (vehicle aero hash, solver version and source fingerprint, grid, envelope hash)::
+one file per (vehicle aero hash, solver fingerprint, grid, envelope hash)::
 
     load_or_build("twing")                      # -> Path of the medium-grid default database
     load_or_build(vehicle, grid="coarse", envelope="test", progress=False)
     test_database()                             # the coarse test database of the test suite
+
+The solver fingerprint (``aero.database.solver_fingerprint``: ``SOLVER_VERSION``, the
+solver's numerical constants and shipped data) is the one the build stores in the file's
+``solver_fingerprint`` attribute and keys its checkpoints with.
 
 A missing database is built (saying so on stderr, with a progress bar), a killed build
 resumes from its checkpoints, and concurrent callers wait for one another (a lock file).
