@@ -6,7 +6,7 @@ Modules, in the order of the paper: ``geometry`` (input types), ``airfoil`` (sec
 ``viscous`` (Eq. 6), ``cases`` (fundamental and auxiliary load cases of a flight condition),
 ``propeller_cache`` (propeller solutions shared through the rotor's axisymmetry and mirror),
 ``vec`` (vector helpers),
-``plotting`` / ``plotting_panel`` (the paper's figures).
+``plotting`` (the paper's figures).
 """
 
 SOLVER_VERSION = "0.3.0"

@@ -25,7 +25,10 @@ value of ``vrs_flux_factor``. The residual is solved for phi on a bracket where 
 (guaranteed sign change), so the trivial root W = 0 never appears. Blade-element loads keep
 the profile drag: dT = q c (c_l cos phi - c_d sin phi), dF_t = q c (c_l sin phi + c_d cos phi).
 
-The kernels are compiled once and cached on disk (``cache=True``).
+The kernels take named records (``typing.NamedTuple``, free at run time in numba): the
+``Rotor`` and its ``Sections``, the ``Settings``, the batch's ``Conditions``, ``PowerMatch``
+and ``EngineTable``, and the ``Outputs`` they write; inside, one ``Element`` with its
+``Polar`` and ``Disc``. They are compiled once and cached on disk (``cache=True``).
 """
 
 from __future__ import annotations
@@ -113,6 +116,35 @@ class Element(NamedTuple):
     va_mps: float
     ut0_mps: float
     vip_mps: float
+
+
+class Residual(NamedTuple):
+    """``_element_residual`` at one inflow angle: the normalised residual, the resultant W,
+    m/s, c_l and c_d (compressibility included), the vortex-ring flag and Prandtl's F."""
+
+    value: float
+    w_mps: float
+    cl: float
+    cd: float
+    vortex_ring: bool
+    loss_factor: float
+
+
+class ElementSolution(NamedTuple):
+    """An element's solution: inflow angle, rad, resultant W, induced axial and tangential
+    velocities at the blade, m/s, c_l, c_d, the vortex-ring flag, convergence, the last
+    dR/dphi (the next element's first step) and Prandtl's F."""
+
+    phi_rad: float
+    w_mps: float
+    v_axial_mps: float
+    v_tangential_mps: float
+    cl: float
+    cd: float
+    vortex_ring: bool
+    converged: bool
+    slope: float
+    loss_factor: float
 
 
 class Conditions(NamedTuple):
@@ -230,7 +262,7 @@ def _element_residual(phi, phi0, v0, el, polar, disc, settings):
     uax, vrs = axial_flux_velocity(v_ax, el.va_mps, settings.vrs_g)
     um = math.sqrt(uax * uax + el.vip_mps * el.vip_mps)
     res = el.sigma * cl * cw - 4.0 * f * (um / max(w_res, 1e-300)) * sw
-    return res, w_res, cl, cd, vrs, f
+    return Residual(res, w_res, cl, cd, vrs, f)
 
 
 @nb.njit(cache=True)
@@ -244,21 +276,21 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     exists. ``phi_guess`` (the neighbouring element's or previous iterate's answer) starts
     the search and ``slope_guess`` (its dR/dphi) gives the first Newton-like step; the
     bracket is kept throughout, and a step that leaves it or does not halve |R| falls back
-    to regula falsi (Illinois) or bisection. Returns
-    (phi, W, v_a, v_t, c_l, c_d, vortex_ring_flag, converged, dR/dphi, F).
+    to regula falsi (Illinois) or bisection. Returns an ``ElementSolution``.
     """
     va, ut0 = el.va_mps, el.ut0_mps
     v0 = math.sqrt(va * va + ut0 * ut0)
     phi0 = math.atan2(va, ut0)
     if v0 < 1e-12:
-        return phi0, 0.0, 0.0, 0.0, 0.0, 0.0, False, True, 0.0, 1.0
+        return ElementSolution(phi0, 0.0, 0.0, 0.0, 0.0, 0.0, False, True, 0.0, 1.0)
     # residual at phi0 (no induced velocity): sigma c_l(beta - phi0) times the compressibility
     cl0, cd0 = _section(el.beta_rad - phi0, polar)
     mach0 = min(v0 * settings.inv_sound_spm, 0.9)
     r0 = el.sigma * cl0 / math.sqrt(1.0 - mach0 * mach0)
     if r0 == 0.0:
         comp0 = 1.0 / math.sqrt(1.0 - mach0 * mach0)
-        return phi0, v0, 0.0, 0.0, cl0 * comp0, cd0 * comp0, False, True, 0.0, 1.0
+        return ElementSolution(phi0, v0, 0.0, 0.0, cl0 * comp0, cd0 * comp0, False, True, 0.0,
+                               1.0)
     far = phi0 + (0.5 * math.pi - 1e-9 if r0 > 0.0 else -0.5 * math.pi + 1e-9)
     lo, flo = phi0, r0
     hi, fhi = far, 0.0
@@ -277,8 +309,9 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     w_res = cl = cd = f_loss = 0.0
     vrs = False
     for _ in range(100):
-        fx, w_res, cl, cd, vrs, f_loss = _element_residual(x, phi0, v0, el, polar, disc,
-                                                           settings)
+        ev = _element_residual(x, phi0, v0, el, polar, disc, settings)
+        fx, w_res, cl, cd = ev.value, ev.w_mps, ev.cl, ev.cd
+        vrs, f_loss = ev.vortex_ring, ev.loss_factor
         ex = x
         if fx == 0.0:
             converged = True
@@ -319,8 +352,8 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
         x = xn
     x = ex  # report the angle whose loads were evaluated
     w_ind = v0 * math.sin(x - phi0)
-    return (x, w_res, w_ind * math.cos(x), w_ind * math.sin(x), cl, cd, vrs, converged,
-            slope, f_loss)
+    return ElementSolution(x, w_res, w_ind * math.cos(x), w_ind * math.sin(x), cl, cd, vrs,
+                           converged, slope, f_loss)
 
 
 @nb.njit(cache=True)
@@ -424,9 +457,10 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out):
                 guess = phi_store[i, 0, 0]
             else:
                 guess = phi_prev
-            phi, wres, sv, svt, cl, cd, svrs, conv, slope_prev, f_loss = _solve_element(
-                Element(r[k], sigma[k], beta[k], va, ut0, vip), polar, disc, settings, guess,
-                slope_prev)
+            sol = _solve_element(Element(r[k], sigma[k], beta[k], va, ut0, vip), polar, disc,
+                                 settings, guess, slope_prev)
+            phi, wres, sv, svt = sol.phi_rad, sol.w_mps, sol.v_axial_mps, sol.v_tangential_mps
+            cl, cd, slope_prev, f_loss = sol.cl, sol.cd, sol.slope, sol.loss_factor
             phi_prev = phi
             phi_store[i, k, j] = phi
             sphi = math.sin(phi)
@@ -450,9 +484,9 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out):
             # value at the blade (the momentum balance above uses the same F)
             v_acc += f_loss * sv
             vt_acc += f_loss * svt
-            if svrs:
+            if sol.vortex_ring:
                 n_vrs += 1
-            if not conv:
+            if not sol.converged:
                 all_conv = False
             if out.store:
                 out.dT[i, k, j] = dT * blades
