@@ -303,8 +303,9 @@ class _WorkDir:
                 arrays = {name: z[name] for name in z.files}
         except (OSError, ValueError, EOFError):
             return None
-        ok = np.array_equal(arrays.get("conditions"), self.conditions[rng.start:rng.stop]) \
-            and all(arrays.get(f, np.empty(0)).shape[:1] == (len(rng),) for f in _FIELDS)
+        ok = "conditions" in arrays and np.array_equal(
+            arrays["conditions"], self.conditions[rng.start:rng.stop]) and all(
+            arrays.get(f, np.empty(0)).shape[:1] == (len(rng),) for f in _FIELDS)
         return {k: v for k, v in arrays.items() if k != "conditions"} if ok else None
 
     def save(self, k: int, arrays: dict) -> None:

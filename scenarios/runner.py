@@ -19,6 +19,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -118,7 +119,7 @@ def _initial(sc: Scenario, sim: Simulator, model: PlantModel):
     return sim.reset(state, throttle=trim.inputs[:n]), trim.inputs, hover_trim.tilt_into_wind_rad
 
 
-def _reference_object(sc: Scenario, t: float, state: State):
+def _reference_object(sc: Scenario, t: float, state: State) -> Any:  # the controller's type
     pos, vel, heading, speed = _reference_at(sc, t)
     if sc.controller == "hover":
         return HoverReference(pos if pos is not None else state.position_ned_m, heading, vel)

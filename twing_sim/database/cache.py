@@ -40,8 +40,12 @@ import sys
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from twing_sim.vehicle.validation import ConfigError, Table, content_hash, load_toml
+
+if TYPE_CHECKING:  # the solver loads on first use, not with this module
+    from aero.envelope import Envelope
 
 __all__ = ["EnvelopeFileError", "LoadedEnvelope", "build", "cache_dir", "database_path",
            "load_envelope", "load_or_build", "shipped_envelopes", "test_database"]
@@ -59,7 +63,7 @@ class EnvelopeFileError(ConfigError):
 class LoadedEnvelope:
     """An envelope file: the ``aero.envelope.Envelope``, its text, content hash and path."""
 
-    envelope: object
+    envelope: Envelope
     text: str
     hash: str
     path: Path
@@ -182,7 +186,8 @@ def _envelope(envelope) -> LoadedEnvelope:
     return envelope if isinstance(envelope, LoadedEnvelope) else load_envelope(envelope)
 
 
-def database_path(vehicle, grid: str = "medium", envelope="default") -> Path:
+def database_path(vehicle, grid: str = "medium",
+                  envelope: str | Path | LoadedEnvelope = "default") -> Path:
     """Where the cache keeps (or will keep) the database of these inputs."""
     import aero
     from aero.database import solver_fingerprint
@@ -196,7 +201,8 @@ def database_path(vehicle, grid: str = "medium", envelope="default") -> Path:
     return cache_dir() / (f"{vehicle.name}-{g.n_span}x{g.n_chord}-{env.name}-{key[:16]}.nc")
 
 
-def build(vehicle, out: str | Path, grid: str = "medium", envelope="default", *,
+def build(vehicle, out: str | Path, grid: str = "medium",
+          envelope: str | Path | LoadedEnvelope = "default", *,
           workers: int | None = None, executor=None, resume: bool = False,
           progress: bool = True, chunk_size: int = 64) -> Path:
     """Build the database of ``vehicle`` over ``envelope`` into ``out`` (atomically)."""
@@ -241,7 +247,8 @@ def _valid(path: Path, say: bool = True) -> bool:
     return True
 
 
-def load_or_build(vehicle, grid: str = "medium", envelope="default", progress: bool = True,
+def load_or_build(vehicle, grid: str = "medium",
+                  envelope: str | Path | LoadedEnvelope = "default", progress: bool = True,
                   *, workers: int | None = None, executor=None) -> Path:
     """The cached database of these inputs (a Vehicle or a vehicle name/path, a grid spec,
     an envelope name/path); built first when missing, resuming an interrupted build."""

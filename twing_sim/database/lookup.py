@@ -182,7 +182,7 @@ def _accumulate(data, nodes, w, p, q, r, defl, tdiff, defl_axis, n_prop, out, rp
     c_ctrl = _C_PROP + 2 * n_prop
     acc = out[6:]
     for c0 in range(0, c_ctrl, WIDTH):
-        weighted_rows8(data, nodes, w, c0, acc, c0)
+        weighted_rows8(data, nodes, w, c0, acc, c0)  # pyright: ignore[reportCallIssue]
     f0 = acc[0] + p * acc[6] + q * acc[12] + r * acc[18] + tdiff * acc[24]
     f1 = acc[1] + p * acc[7] + q * acc[13] + r * acc[19] + tdiff * acc[25]
     f2 = acc[2] + p * acc[8] + q * acc[14] + r * acc[20] + tdiff * acc[26]
@@ -196,7 +196,7 @@ def _accumulate(data, nodes, w, p, q, r, defl, tdiff, defl_axis, n_prop, out, rp
         j0, j1, fd, cd = _locate(defl[ci], defl_axis)  # j1 = j0 + 1: both in 12 channels
         clamped |= cd
         o = c_ctrl + 6 * (ci * nd + j0)
-        weighted_rows8(data, nodes, w, o, acc, 0)
+        weighted_rows8(data, nodes, w, o, acc, 0)  # pyright: ignore[reportCallIssue]
         weighted_rows8(data, nodes, w, o + WIDTH, acc, WIDTH)  # reads 4 past: rows padded
         a = 1.0 - fd
         f0 += a * acc[0] + fd * acc[6]

@@ -342,7 +342,7 @@ class EnvCore:
     def info(self, i: int | None = None) -> dict:
         """Metrics of sub-env ``i`` (floats) or of all (arrays)."""
         if i is None:
-            info = {k: self.metrics[:, j].copy() for j, k in enumerate(METRICS)}
+            info: dict = {k: self.metrics[:, j].copy() for j, k in enumerate(METRICS)}
             info["t_s"] = self.t_s.copy()
         else:
             info = dict(zip(METRICS, self.metrics[i].tolist(), strict=True))

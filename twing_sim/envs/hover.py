@@ -165,4 +165,4 @@ class HoverEnv(TwingEnv):
     EPISODE_LENGTH_S = 10.0
 
 
-HoverEnv.__doc__ += SPACES_DOC
+HoverEnv.__doc__ += SPACES_DOC  # pyright: ignore[reportOperatorIssue] (it has one)

@@ -20,4 +20,4 @@ class TransitionEnv(TwingEnv):
     EPISODE_LENGTH_S = 20.0
 
 
-TransitionEnv.__doc__ += SPACES_DOC
+TransitionEnv.__doc__ += SPACES_DOC  # pyright: ignore[reportOperatorIssue] (it has one)

@@ -254,7 +254,7 @@ class Simulator:
             x = log_x[s]
             acc = (x[:, 3:6] - prev[:, 3:6]) / self.dt
             alpha = (x[:, 10:13] - prev[:, 10:13]) / self.dt
-            self._readings = self._sensors.step(x[:, 0:3], x[:, 3:6], acc, x[:, 6:10],
+            self._readings = self._sensors.step(x[:, 0:3], x[:, 3:6], acc, x[:, 6:10],  # pyright: ignore[reportOptionalMemberAccess]
                                                 x[:, 10:13], alpha, log_w[s])
             prev = x
 
@@ -395,12 +395,12 @@ class Simulator:
                 self._broken = len(bad) > 0
             else:
                 if logs is not self._held_logs:
-                    self._set_logs(held, logs)
+                    self._set_logs(held, logs)  # pyright: ignore[reportOptionalCall]
                     self._held_logs = logs
                 steps, bad_i, bad_j, worst = kernel(k, self.steps, held, row0)
             log.commit(steps)
             if sensing:
-                self._update_sensors(x_before, logs[1][row0:row0 + steps],
+                self._update_sensors(x_before, logs[1][row0:row0 + steps],  # pyright: ignore[reportArgumentType]
                                      logs[9][row0:row0 + steps])
             self.steps += steps
             done += steps

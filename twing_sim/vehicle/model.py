@@ -58,6 +58,7 @@ from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -312,8 +313,9 @@ def _read_vehicle(root: Table, path: Path) -> Vehicle:
     aero = AeroGeometry(surfaces=tuple(surfaces), body=body, propellers=tuple(props),
                         cg_m=mass.cg_m, reference_area_m2=ref[0], reference_chord_m=ref[1],
                         reference_span_m=ref[2])
-    content = dict(aero=aero, mass=mass, engines=tuple(engines), actuators=tuple(actuators),
-                   sensors=sensors, contact_points=tuple(contacts))
+    content: dict[str, Any] = dict(aero=aero, mass=mass, engines=tuple(engines),
+                                   actuators=tuple(actuators), sensors=sensors,
+                                   contact_points=tuple(contacts))
     bridge = read_bridge(root.table("bridge", None), tuple(p.name for p in props),
                          tuple(ctl_names))
     return Vehicle(name=name, source_path=path, **content, hash=_digest(content),
@@ -470,7 +472,7 @@ def _read_propeller(t: Table, path: Path, engines: dict[str, EngineCurve] | None
     norm = math.sqrt(sum(a * a for a in axis))
     if norm < 1e-9:
         t.fail("axis", list(axis), "a non-zero direction vector", "zero length")
-    axis = tuple(a / norm + 0.0 for a in axis)
+    axis = cast("tuple[float, float, float]", tuple(a / norm + 0.0 for a in axis))
     engine = t.string("engine", choices=tuple(engines) or ("(no [[engine]] defined)",))
     return Propeller(name=name, diameter_m=diameter, blades=blades, hub_radius_m=hub,
                      rotation=rotation, section=section, blade=blade, position_m=position,

@@ -26,7 +26,7 @@ import re
 import tomllib
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, Literal, NoReturn, overload
 
 __all__ = ["MISSING", "ConfigError", "Table", "content_hash", "describe_range", "load_toml",
            "read_csv_columns", "read_dataclass"]
@@ -248,9 +248,21 @@ class Table:
                           f"not strictly increasing{note(i)}")
         return tuple(out)
 
+    @overload
+    def vector(self, key: str, default: Any = ..., n: Literal[3] = ...
+               ) -> tuple[float, float, float]: ...
+    @overload
+    def vector(self, key: str, default: Any = ..., n: int = ...) -> tuple[float, ...]: ...
+
     def vector(self, key: str, default: Any = MISSING, n: int = 3) -> tuple[float, ...]:
         """A fixed-length array of finite numbers (a position, a direction)."""
         return self.numbers(key, default, length=n)
+
+    @overload
+    def matrix(self, key: str, rows: int, cols: Literal[3]
+               ) -> tuple[tuple[float, float, float], ...]: ...
+    @overload
+    def matrix(self, key: str, rows: int, cols: int) -> tuple[tuple[float, ...], ...]: ...
 
     def matrix(self, key: str, rows: int, cols: int) -> tuple[tuple[float, ...], ...]:
         """A ``rows`` x ``cols`` array of arrays of finite numbers."""
