@@ -2,6 +2,6 @@
 
 import sys
 
-from twing_sim.cli.main import main
+from twing_sim.cli import main
 
 sys.exit(main())

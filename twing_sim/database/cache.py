@@ -1,11 +1,15 @@
 """The aero-database cache: the one place where the plant calls the solver (docs/architecture.md).
 
 Databases live in ``platformdirs.user_cache_dir("twing-sim")`` (or ``$TWING_SIM_CACHE_DIR``),
-one file per (vehicle aero hash, solver version and source fingerprint, grid, envelope hash)::
+one file per (vehicle aero hash, solver fingerprint, grid, envelope hash)::
 
     load_or_build("twing")                      # -> Path of the medium-grid default database
     load_or_build(vehicle, grid="coarse", envelope="test", progress=False)
     test_database()                             # the coarse test database of the test suite
+
+The solver fingerprint (``aero.database.solver_fingerprint``: ``SOLVER_VERSION``, the
+solver's numerical constants and shipped data) is the one the build stores in the file's
+``solver_fingerprint`` attribute and keys its checkpoints with.
 
 A missing database is built (saying so on stderr, with a progress bar), a killed build
 resumes from its checkpoints, and concurrent callers wait for one another (a lock file).
@@ -36,8 +40,12 @@ import sys
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from twing_sim.vehicle.validation import ConfigError, Table, content_hash, load_toml
+
+if TYPE_CHECKING:  # the solver loads on first use, not with this module
+    from aero.envelope import Envelope
 
 __all__ = ["EnvelopeFileError", "LoadedEnvelope", "build", "cache_dir", "database_path",
            "load_envelope", "load_or_build", "shipped_envelopes", "test_database"]
@@ -55,7 +63,7 @@ class EnvelopeFileError(ConfigError):
 class LoadedEnvelope:
     """An envelope file: the ``aero.envelope.Envelope``, its text, content hash and path."""
 
-    envelope: object
+    envelope: Envelope
     text: str
     hash: str
     path: Path
@@ -178,7 +186,8 @@ def _envelope(envelope) -> LoadedEnvelope:
     return envelope if isinstance(envelope, LoadedEnvelope) else load_envelope(envelope)
 
 
-def database_path(vehicle, grid: str = "medium", envelope="default") -> Path:
+def database_path(vehicle, grid: str = "medium",
+                  envelope: str | Path | LoadedEnvelope = "default") -> Path:
     """Where the cache keeps (or will keep) the database of these inputs."""
     import aero
     from aero.database import solver_fingerprint
@@ -192,7 +201,8 @@ def database_path(vehicle, grid: str = "medium", envelope="default") -> Path:
     return cache_dir() / (f"{vehicle.name}-{g.n_span}x{g.n_chord}-{env.name}-{key[:16]}.nc")
 
 
-def build(vehicle, out: str | Path, grid: str = "medium", envelope="default", *,
+def build(vehicle, out: str | Path, grid: str = "medium",
+          envelope: str | Path | LoadedEnvelope = "default", *,
           workers: int | None = None, executor=None, resume: bool = False,
           progress: bool = True, chunk_size: int = 64) -> Path:
     """Build the database of ``vehicle`` over ``envelope`` into ``out`` (atomically)."""
@@ -237,7 +247,8 @@ def _valid(path: Path, say: bool = True) -> bool:
     return True
 
 
-def load_or_build(vehicle, grid: str = "medium", envelope="default", progress: bool = True,
+def load_or_build(vehicle, grid: str = "medium",
+                  envelope: str | Path | LoadedEnvelope = "default", progress: bool = True,
                   *, workers: int | None = None, executor=None) -> Path:
     """The cached database of these inputs (a Vehicle or a vehicle name/path, a grid spec,
     an envelope name/path); built first when missing, resuming an interrupted build."""
