@@ -16,8 +16,12 @@ Truth models (body FRD, earth NED, SI; R rotates body vectors into NED):
   body-X component of the relative air velocity R^T (v - wind) at the CG, rho ISA. The pitot
   lies along body X, so a tail-sitter's reads the *axial* component: in hover the climb or
   descent speed, not the crosswind;
-* GPS: NED position and velocity of the CG plus white noise (per axis: horizontal_std_m on N,
-  E, vertical_std_m on D, velocity_std_mps), position to latitude, longitude (rad) and altitude
+* GPS: NED position and velocity of the CG plus errors: position a stationary first-order
+  Gauss-Markov error (horizontal_std_m on N, E, vertical_std_m on D, correlation time
+  position_correlation_time_s) plus position_white_std_m white noise; velocity white noise
+  velocity_std_mps. A receiver's error wanders slowly: white metre-level noise per fix would
+  read as metres-per-second jumps to an EKF (PX4 then reports "GPS Horizontal Pos Drift too
+  high"). Position to latitude, longitude (rad) and altitude
   AMSL (m) about the home point, WGS-84 local tangent (flat earth, good to a few km): lat =
   lat0 + n / (R_N + h0), lon = lon0 + e / ((R_E + h0) cos lat0), alt = h0 - d, with R_N, R_E
   the meridian and prime-vertical radii at lat0.
@@ -29,9 +33,11 @@ Errors per sensor component: y = truth + b_c + b_gm + sigma_w n, each update.
 * b_c: turn-on bias, constant per run, N(0, bias_sigma^2) drawn at reset (IMU, magnetometer,
   airspeed);
 * b_gm: first-order Gauss-Markov, exact at the update interval dt_u: b' = phi b + q n,
-  phi = exp(-dt_u / tau), q = s sqrt(1 - phi^2). IMU and magnetometer: the bias instability
-  driven by the random-walk density w, s = w sqrt(tau / 2) (a random walk for t << tau), from 0
-  at reset. Barometer: s = bias_sigma, drawn from its stationary distribution at reset.
+  phi = exp(-dt_u / tau), q = s sqrt(1 - phi^2) (variance s^2, autocorrelation
+  exp(-|t| / tau)). IMU and magnetometer: the bias instability driven by the random-walk
+  density w, s = w sqrt(tau / 2) (a random walk for t << tau), from 0 at reset. Barometer:
+  s = bias_sigma; GPS position: s = horizontal / vertical std; both drawn from the stationary
+  distribution at reset.
 
 Timing: a sensor updates at step k (k = 0 at reset) when floor(k rate dt) increases (every
 step if rate >= 1/dt: a rate that does not divide the step rate is kept on average), held in
@@ -48,7 +54,6 @@ single runs bit for bit and changing one sensor never changes another's noise.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numba
@@ -65,12 +70,12 @@ from twing_sim.plant.random_streams import (
 from twing_sim.vehicle.sensor_spec import SensorConfig
 
 __all__ = ["DEFAULT_HOME", "DEFAULT_MAGNETIC_FIELD_NED_T", "SENSOR_NAMES", "SensorParams",
-           "SensorReadings", "Sensors", "magnetic_field_ned", "sensors_reset_kernel",
-           "sensors_step_kernel"]
+           "SensorReadings", "SensorState", "SensorTruth", "Sensors",
+           "magnetic_field_ned", "sensors_reset_kernel", "sensors_step_kernel"]
 
 SENSOR_NAMES = ("accelerometer", "gyro", "magnetometer", "barometer", "airspeed", "gps")
 _DIM = np.array([3, 3, 3, 1, 1, 6], dtype=np.int64)  # error-space components
-_HAS_GM = np.array([True, True, True, True, False, False])
+_HAS_GM = np.array([True, True, True, True, False, True])
 _OUT = np.array([0, 3, 6, 9, 11, 12, 18], dtype=np.int64)  # reading layout (offsets)
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)  # lat deg, lon deg, alt m (PX4 SITL default)
 WGS84_A_M, WGS84_E2 = 6378137.0, 6.69437999014e-3
@@ -85,6 +90,33 @@ def magnetic_field_ned(intensity_T: float, inclination_deg: float,
 
 
 DEFAULT_MAGNETIC_FIELD_NED_T = magnetic_field_ned(48.0e-6, 63.5, 3.0)
+
+
+class SensorTruth(NamedTuple):
+    """Kernel record: the truth of N vehicles, C-contiguous float arrays (N, 3) (quaternion
+    (N, 4))."""
+
+    position_ned_m: np.ndarray
+    velocity_ned_mps: np.ndarray
+    accel_ned_mps2: np.ndarray
+    quat_body_to_ned_wxyz: np.ndarray
+    omega_body_radps: np.ndarray
+    angular_accel_body_radps2: np.ndarray
+    wind_ned_mps: np.ndarray
+
+
+class SensorState(NamedTuple):
+    """Kernel record: the mutable state of N vehicles' sensors (see :class:`Sensors`)."""
+
+    step: np.ndarray
+    b_const: np.ndarray
+    b_gm: np.ndarray
+    q_val: np.ndarray
+    q_arrival: np.ndarray
+    q_head: np.ndarray
+    q_count: np.ndarray
+    held: np.ndarray
+    fresh: np.ndarray
 
 
 class SensorReadings(NamedTuple):
@@ -109,14 +141,14 @@ class SensorReadings(NamedTuple):
                    h[:, 13], h[:, 14], h[:, 15:18], fresh.copy())
 
 
-@dataclass(frozen=True)
-class SensorParams:
+class SensorParams(NamedTuple):
     """Sensor models for a fixed step ``dt_s``; per-sensor arrays in ``SENSOR_NAMES`` order:
-    ``ratio`` (6,) = rate x dt (capped at 1), ``latency_steps`` (6,) int64, ``white_std``
-    (6, 6) per component, Gauss-Markov ``gm_phi``, ``gm_drive_std``, ``gm_init_std`` and
+    ``ratio`` (6,) = rate x dt (capped at 1), ``latency_steps`` (6,) int64, ``white_std``,
+    Gauss-Markov ``gm_phi``, ``gm_drive_std``, ``gm_init_std`` (6, 6) per component and
     turn-on ``const_std`` (6,); IMU lever arm from the CG (3,) m body; earth field (3,) T
     NED; home (lat rad, lon rad, alt m AMSL) and ``gps_scale`` (1 / (R_N + h0),
-    1 / ((R_E + h0) cos lat0)) rad/m."""
+    1 / ((R_E + h0) cos lat0)) rad/m. Immutable; a NamedTuple so that the compiled kernels
+    take it as their model record."""
 
     dt_s: float
     ratio: np.ndarray
@@ -154,20 +186,24 @@ class SensorParams:
                    mag.noise_density_T_per_rtHz]
         white[:3, :3] = np.array(density)[:, None] / np.sqrt(dt_u[:3, None])
         white[3:5, 0] = c.barometer.noise_std_Pa, c.airspeed.noise_std_Pa
-        white[5] = [gps.horizontal_std_m] * 2 + [gps.vertical_std_m] + [gps.velocity_std_mps] * 3
+        white[5] = [gps.position_white_std_m] * 3 + [gps.velocity_std_mps] * 3
         tau = np.array([acc.bias_correlation_time_s, gyr.bias_correlation_time_s,
                         mag.bias_correlation_time_s, c.barometer.bias_correlation_time_s,
-                        1.0, 1.0])
+                        1.0, gps.position_correlation_time_s])
         walk = [acc.bias_random_walk_mps3_per_rtHz, gyr.bias_random_walk_radps2_per_rtHz,
                 mag.bias_random_walk_T_per_rts]
-        stationary = np.array([w * math.sqrt(t / 2.0) for w, t in zip(walk, tau, strict=False)]
-                              + [c.barometer.bias_sigma_Pa, 0.0, 0.0])
+        gps_pos = [gps.horizontal_std_m] * 2 + [gps.vertical_std_m] + [0.0] * 3
+        stationary = np.zeros((6, 6))
+        stationary[:3, :3] = np.array([w * math.sqrt(t / 2.0)
+                                       for w, t in zip(walk, tau, strict=False)])[:, None]
+        stationary[3, 0], stationary[5] = c.barometer.bias_sigma_Pa, gps_pos
         if np.any(rate <= 0) or np.any(tau <= 0) or any(x.latency_s < 0 for x in cfgs):
             raise ValueError(f"sensors: rates {rate.tolist()} Hz and correlation times "
-                             f"{tau[:4].tolist()} s must be > 0, latencies >= 0")
-        phi = np.exp(-dt_u / tau)
-        drive = stationary * np.sqrt(-np.expm1(-2.0 * dt_u / tau))
-        init = np.array([0.0, 0.0, 0.0, c.barometer.bias_sigma_Pa, 0.0, 0.0])
+                             f"{tau.tolist()} s must be > 0, latencies >= 0")
+        phi = np.repeat(np.exp(-dt_u / tau)[:, None], 6, axis=1)
+        drive = stationary * np.sqrt(-np.expm1(-2.0 * dt_u / tau))[:, None]
+        init = np.zeros((6, 6))  # IMU, magnetometer from 0; barometer, GPS stationary
+        init[3], init[5] = stationary[3], stationary[5]
         const = np.array([acc.bias_sigma_mps2, gyr.bias_sigma_radps, mag.bias_sigma_T, 0.0,
                           c.airspeed.bias_sigma_Pa, 0.0])
         latency = np.rint(np.array([x.latency_s for x in cfgs]) / dt_s).astype(np.int64)
@@ -246,12 +282,16 @@ def _emit(s: int, e: np.ndarray, temp: float, home: np.ndarray, scale: np.ndarra
 
 
 @numba.njit(cache=True)
-def sensors_reset_kernel(mask, pos, vel, acc, quat, omega, alpha, wind, gm_init_std, const_std,
-                         lever, mag, home, scale, step, b_const, b_gm, q_count, held, fresh,
+def sensors_reset_kernel(mask, truth: SensorTruth, model: SensorParams, state: SensorState,
                          noise, cursor) -> int:
     """Reset the vehicles in ``mask``: step counter 0, turn-on and initial Gauss-Markov biases
     (one row of ``noise`` per sensor), no pending (delayed) samples, the held reading set to
     the noise-free biased reading of the given state; returns the largest cursor."""
+    pos, vel, acc, quat, omega, alpha, wind = truth
+    const_std, gm_init_std, lever = model.const_std, model.gm_init_std, model.imu_lever_m
+    mag, home, scale = model.magnetic_field_ned_T, model.home, model.gps_scale
+    step, b_const, b_gm, q_count = state.step, state.b_const, state.b_gm, state.q_count
+    held, fresh = state.held, state.fresh
     r = np.empty((3, 3))
     e = np.empty(6)
     worst = 0
@@ -266,7 +306,7 @@ def sensors_reset_kernel(mask, pos, vel, acc, quat, omega, alpha, wind, gm_init_
                 temp = _truth(s, i, pos, vel, acc, omega, alpha, wind, r, lever, mag, home[2], e)
                 for c in range(d):
                     b_const[i, s, c] = const_std[s] * row[c]
-                    b_gm[i, s, c] = gm_init_std[s] * row[d + c] if _HAS_GM[s] else 0.0
+                    b_gm[i, s, c] = gm_init_std[s, c] * row[d + c] if _HAS_GM[s] else 0.0
                     e[c] += b_const[i, s, c] + b_gm[i, s, c]
                 _emit(s, e, temp, home, scale, held[i, _OUT[s]:])
                 fresh[i, s] = False
@@ -277,9 +317,7 @@ def sensors_reset_kernel(mask, pos, vel, acc, quat, omega, alpha, wind, gm_init_
 
 
 @numba.njit(cache=True)
-def sensors_step_kernel(pos, vel, acc, quat, omega, alpha, wind, ratio, latency_steps,
-                        white_std, gm_phi, gm_drive_std, lever, mag, home, scale, step,
-                        b_const, b_gm, q_val, q_arrival, q_head, q_count, held, fresh, noise,
+def sensors_step_kernel(truth: SensorTruth, model: SensorParams, state: SensorState, noise,
                         cursor) -> int:
     """Sample the sensors of N vehicles at their current state (truth arrays (N, 3), quat
     (N, 4)), update the held readings (N, 18) and ``fresh`` (N, 6), advance ``step`` (N,).
@@ -287,6 +325,13 @@ def sensors_step_kernel(pos, vel, acc, quat, omega, alpha, wind, ratio, latency_
     (N, 6, C, 6), ``q_arrival`` (N, 6, C), ``q_head``, ``q_count`` (N, 6); C bounds the
     samples in flight). Reads at most one row of ``noise`` per sensor and vehicle; returns the
     largest cursor."""
+    pos, vel, acc, quat, omega, alpha, wind = truth
+    ratio, latency_steps, white_std = model.ratio, model.latency_steps, model.white_std
+    gm_phi, gm_drive_std, lever = model.gm_phi, model.gm_drive_std, model.imu_lever_m
+    mag, home, scale = model.magnetic_field_ned_T, model.home, model.gps_scale
+    step, b_const, b_gm, q_val = state.step, state.b_const, state.b_gm, state.q_val
+    q_arrival, q_head, q_count = state.q_arrival, state.q_head, state.q_count
+    held, fresh = state.held, state.fresh
     r = np.empty((3, 3))
     e = np.empty(6)
     cap = q_arrival.shape[2]
@@ -308,7 +353,8 @@ def sensors_step_kernel(pos, vel, acc, quat, omega, alpha, wind, ratio, latency_
                 for c in range(d):
                     e[c] += b_const[i, s, c] + b_gm[i, s, c] + white_std[s, c] * row[c]
                     if _HAS_GM[s]:
-                        b_gm[i, s, c] = gm_phi[s] * b_gm[i, s, c] + gm_drive_std[s] * row[d + c]
+                        b_gm[i, s, c] = (gm_phi[s, c] * b_gm[i, s, c]
+                                         + gm_drive_std[s, c] * row[d + c])
                 slot = (q_head[i, s] + q_count[i, s]) % cap
                 _emit(s, e, temp, home, scale, q_val[i, s, slot])
                 q_arrival[i, s, slot] = k + latency_steps[s]
@@ -349,13 +395,16 @@ class Sensors:
         self.q_count = np.zeros((n, 6), dtype=np.int64)
         self.held = np.zeros((n, 18))
         self.fresh = np.zeros((n, 6), dtype=np.bool_)
+        self._state = SensorState(self.step_index, self.b_const, self.b_gm, self.q_val,
+                                  self.q_arrival, self.q_head, self.q_count, self.held,
+                                  self.fresh)
 
     @staticmethod
     def _generators(seed: SeedLike, n: int) -> list[list[np.random.Generator]]:
         return [[stream_generator(ss, "sensors." + name) for name in SENSOR_NAMES]
                 for ss in vehicle_seed_sequences(seed, n)]
 
-    def _truth(self, *truth) -> list[np.ndarray]:
+    def _truth(self, *truth) -> SensorTruth:
         n, out = self.batch, []
         for a, width in zip(truth, (3, 3, 3, 4, 3, 3, 3), strict=True):
             a = np.asarray(0.0 if a is None else a, dtype=float)
@@ -363,26 +412,24 @@ class Sensors:
                 a = a.reshape(1, width) if n == 1 and a.shape == (width,) else \
                     np.ascontiguousarray(np.broadcast_to(a, (n, width)))
             out.append(a)
-        return out
+        return SensorTruth(*out)
 
     def reset(self, position_ned_m, velocity_ned_mps, accel_ned_mps2, quat_body_to_ned_wxyz,
               omega_body_radps, angular_accel_body_radps2=None, wind_ned_mps=None, *,
               mask=None, seed: SeedLike = None) -> SensorReadings:
         """Reset all vehicles (or ``mask``); ``seed`` (one per reset vehicle) restarts their
         streams. Returns the held readings (fresh False)."""
-        p, b = self.params, self.blocks
+        b = self.blocks
         mask = np.ones(self.batch, dtype=bool) if mask is None else np.asarray(mask, bool)
         if seed is not None:
             idx = np.flatnonzero(mask)
             for i, gens in zip(idx, self._generators(seed, len(idx)), strict=True):
                 b.reseed(int(i), gens)
         worst = sensors_reset_kernel(
-            mask, *self._truth(position_ned_m, velocity_ned_mps, accel_ned_mps2,
-                               quat_body_to_ned_wxyz, omega_body_radps,
-                               angular_accel_body_radps2, wind_ned_mps),
-            p.gm_init_std, p.const_std, p.imu_lever_m, p.magnetic_field_ned_T,
-            p.home, p.gps_scale, self.step_index, self.b_const, self.b_gm, self.q_count,
-            self.held, self.fresh, b.buffer, b.cursor)
+            mask, self._truth(position_ned_m, velocity_ned_mps, accel_ned_mps2,
+                              quat_body_to_ned_wxyz, omega_body_radps,
+                              angular_accel_body_radps2, wind_ned_mps),
+            self.params, self._state, b.buffer, b.cursor)
         if worst >= b.rows - 2:
             b.refill()
         return SensorReadings.from_held(self.held, self.fresh)
@@ -390,15 +437,12 @@ class Sensors:
     def step(self, position_ned_m, velocity_ned_mps, accel_ned_mps2, quat_body_to_ned_wxyz,
              omega_body_radps, angular_accel_body_radps2=None,
              wind_ned_mps=None) -> SensorReadings:
-        p, b = self.params, self.blocks
+        b = self.blocks
         worst = sensors_step_kernel(
-            *self._truth(position_ned_m, velocity_ned_mps, accel_ned_mps2,
-                         quat_body_to_ned_wxyz, omega_body_radps, angular_accel_body_radps2,
-                         wind_ned_mps),
-            p.ratio, p.latency_steps, p.white_std, p.gm_phi, p.gm_drive_std, p.imu_lever_m,
-            p.magnetic_field_ned_T, p.home, p.gps_scale, self.step_index, self.b_const,
-            self.b_gm, self.q_val, self.q_arrival, self.q_head, self.q_count, self.held,
-            self.fresh, b.buffer, b.cursor)
+            self._truth(position_ned_m, velocity_ned_mps, accel_ned_mps2,
+                        quat_body_to_ned_wxyz, omega_body_radps, angular_accel_body_radps2,
+                        wind_ned_mps),
+            self.params, self._state, b.buffer, b.cursor)
         if worst >= b.rows - 2:
             b.refill()
         return SensorReadings.from_held(self.held, self.fresh)

@@ -86,11 +86,16 @@ class AirspeedConfig:
 
 @dataclass(frozen=True)
 class GpsConfig:
-    """GNSS receiver (u-blox M8 class, open sky): 0.8 m horizontal, 1.5 m vertical, 0.1 m/s
-    velocity (1 sigma), 5 Hz (HIL_GPS rate of DESIGN.md), 0.1 s latency."""
+    """GNSS receiver (u-blox M8 class, open sky): position error 0.8 m horizontal, 1.5 m
+    vertical (1 sigma), a first-order Gauss-Markov process of correlation time 60 s (the
+    slowly wandering error of a real receiver, as PX4's SITL Gazebo GPS plugin models it with
+    its 60 s correlation time) plus 0.02 m white noise per fix; velocity 0.1 m/s white noise;
+    5 Hz (HIL_GPS rate of DESIGN.md), 0.1 s latency."""
 
     horizontal_std_m: float = 0.8
     vertical_std_m: float = 1.5
+    position_correlation_time_s: float = 60.0
+    position_white_std_m: float = 0.02
     velocity_std_mps: float = 0.1
     rate_hz: float = 5.0
     latency_s: float = 0.1

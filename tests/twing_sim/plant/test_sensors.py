@@ -24,7 +24,7 @@ def twing():
 
 
 def _quiet(config: SensorConfig, noise: bool = True) -> SensorConfig:
-    """No biases (and no noise unless ``noise``)."""
+    """No biases, no GPS Gauss-Markov position error (and no white noise unless ``noise``)."""
     c = config
     scale = 1.0 if noise else 0.0
     return dataclasses.replace(
@@ -42,8 +42,8 @@ def _quiet(config: SensorConfig, noise: bool = True) -> SensorConfig:
                                       noise_std_Pa=scale * c.barometer.noise_std_Pa),
         airspeed=dataclasses.replace(c.airspeed, bias_sigma_Pa=0.0,
                                      noise_std_Pa=scale * c.airspeed.noise_std_Pa),
-        gps=dataclasses.replace(c.gps, horizontal_std_m=scale * c.gps.horizontal_std_m,
-                                vertical_std_m=scale * c.gps.vertical_std_m,
+        gps=dataclasses.replace(c.gps, horizontal_std_m=0.0, vertical_std_m=0.0,
+                                position_white_std_m=scale * c.gps.position_white_std_m,
                                 velocity_std_mps=scale * c.gps.velocity_std_mps))
 
 
@@ -129,9 +129,10 @@ def test_noise_std_matches_config(twing):
     assert std(rec["diff_pressure_Pa"], "airspeed") == pytest.approx(1.0, rel=0.05)
     north = (rec["gps_lat_rad"] - p.home[0]) / p.gps_scale[0]
     east = (rec["gps_lon_rad"] - p.home[1]) / p.gps_scale[1]
-    assert std(north, "gps") == pytest.approx(0.8, rel=0.05)
-    assert std(east, "gps") == pytest.approx(0.8, rel=0.05)
-    assert std(rec["gps_alt_m"], "gps") == pytest.approx(1.5, rel=0.05)
+    white = cfg.gps.position_white_std_m
+    assert std(north, "gps") == pytest.approx(white, rel=0.05)
+    assert std(east, "gps") == pytest.approx(white, rel=0.05)
+    assert std(rec["gps_alt_m"], "gps") == pytest.approx(white, rel=0.05)
     assert np.allclose(std(rec["gps_velocity_ned_mps"], "gps"), 0.1, rtol=0.05)
 
 
@@ -159,6 +160,32 @@ def test_bias_statistics(twing):
     rw, tau = cfg.accelerometer.bias_random_walk_mps3_per_rtHz, 300.0
     expected = rw * math.sqrt(tau / 2 * -math.expm1(-2 * (10.0 - 0.04) / tau))
     assert np.std(r.accel_body_mps2 - [G0_MPS2, 0, 0]) == pytest.approx(expected, rel=0.05)
+
+
+def test_gps_position_error_is_gauss_markov(twing):
+    """The GPS position error against the first-order Gauss-Markov process's analytic moments
+    (e.g. Maybeck, Stochastic Models, Estimation and Control, vol. 1, sec. 4.11): stationary
+    variance sigma^2 at every time (drawn so at reset), autocorrelation exp(-lag / tau), fix-to-fix
+    increment std sigma sqrt(2 (1 - exp(-dt / tau))). 2000 vehicles, 5 Hz fixes at dt = 0.2 s."""
+    cfg = twing.sensors
+    quiet = _quiet(cfg, noise=False)  # no white noise, no velocity noise
+    gps = dataclasses.replace(quiet.gps, horizontal_std_m=cfg.gps.horizontal_std_m,
+                              vertical_std_m=cfg.gps.vertical_std_m, latency_s=0.0)
+    p = SensorParams.from_config(dataclasses.replace(quiet, gps=gps), 0.2)
+    n, tau, sig_h, sig_v = 2000, gps.position_correlation_time_s, gps.horizontal_std_m, \
+        gps.vertical_std_m
+    rec = _record(p, int(tau / 0.2) + 1, batch=n, seed=11, rows=16)
+    north = (rec["gps_lat_rad"] - p.home[0]) / p.gps_scale[0]  # (steps, n)
+    down = p.home[2] - 0.6 - rec["gps_alt_m"]  # truth altitude 488.6 m
+    assert np.all(rec["fresh"][:, :, 5])
+    for e, sig in ((north, sig_h), (down, sig_v)):
+        for k in (0, e.shape[0] - 1):  # stationary: same variance at the start and after tau
+            assert e[k].std() == pytest.approx(sig, rel=0.1)  # 3 sigma of 2000 samples: 4.7 %
+        corr = np.corrcoef(e[0], e[-1])[0, 1]  # lag = tau: exp(-1) = 0.368, +-0.02 (1 sigma)
+        assert corr == pytest.approx(math.exp(-1.0), abs=0.07)
+        inc = np.diff(e, axis=0).std()
+        assert inc == pytest.approx(sig * math.sqrt(2 * -math.expm1(-0.2 / tau)), rel=0.05)
+    assert (rec["gps_velocity_ned_mps"] == 0.0).all()  # velocity error: white only (here 0)
 
 
 def test_rates_and_fresh_flags(twing):

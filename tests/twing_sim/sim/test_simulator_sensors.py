@@ -4,8 +4,6 @@ the GPS rate, and a batch equal to single runs bit for bit, sensor noise include
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -30,7 +28,8 @@ def _noise_free(dt: float, home_alt_m: float) -> SensorParams:
         magnetometer=vs.MagnetometerConfig(0.0, 0.0, 0.0, 600.0, 100.0, 0.0),
         barometer=vs.BarometerConfig(0.0, 0.0, 300.0, 50.0, 0.0),
         airspeed=vs.AirspeedConfig(0.0, 0.0, 50.0, 0.0),
-        gps=vs.GpsConfig(0.0, 0.0, 0.0, 5.0, 0.0))
+        gps=vs.GpsConfig(horizontal_std_m=0.0, vertical_std_m=0.0, position_white_std_m=0.0,
+                         velocity_std_mps=0.0, rate_hz=5.0, latency_s=0.0))
     return SensorParams.from_config(zero, dt, home_alt_m=home_alt_m)
 
 
@@ -131,4 +130,5 @@ def test_sensors_need_the_option(database):
         sim.sensors()
     with pytest.raises(ValueError, match="dt"):
         _sim(database, sensors=_noise_free(0.002, 0.0))
-    assert dataclasses.is_dataclass(_noise_free(0.004, 0.0))
+    p = _noise_free(0.004, 0.0)  # a NamedTuple: the kernels take it as their record
+    assert p._fields[0] == "dt_s" and p.dt_s == 0.004
