@@ -2,18 +2,26 @@
 
 :func:`find_px4` checks a build folder: ``bin/px4`` (executable) and ``etc/`` (the ROMFS with
 ``etc/init.d-posix/rcS``), as a ``px4_sitl_default`` build folder or a copy of its
-``bin``/``etc`` has them. :class:`Px4Process` runs ``bin/px4 -d -i N -w ROOT ETC`` in a fresh
+``bin``/``etc`` has them. :class:`Px4Process` runs ``bin/px4 -d -i N -w ROOT ROMFS`` in a fresh
 root folder per run (PX4 writes its parameters, logs and dataman there; the build folder may be
-read-only), with the airframe given as ``PX4_SYS_AUTOSTART`` and every parameter as a
-``PX4_PARAM_<NAME>`` environment variable: PX4's ``rcS`` ``param set``s those after its factory
-reset and before it sources the airframe script, whose ``param set-default`` values they
-therefore override. PX4's start-up script runs its client commands (``px4-param``, ...) from the
-PATH: where the build's ``bin/px4-*`` are not links to ``px4`` (a copy that lost them) the run
-gets its own links in ``ROOT/.bin``. PX4's console (stdout and stderr) goes to a log file;
-:meth:`tail` shows its last lines. :meth:`stop` sends SIGTERM to PX4's process group, SIGKILL
-after a timeout. PX4 in SITL binds UDP ``18570 + N`` (GCS link, sending to 14550), ``14580 + N``
-(API link, sending to ``14540 + N``) and a few more: :func:`check_ports` refuses to start a
-second PX4 on the same instance (that one would fail to bind and mislead the ground station).
+read-only).
+
+The airframe is a PX4 airframe script of our own, written into a per-run ROMFS overlay
+(``ROOT/.romfs``: links to every entry of the build's ``etc`` plus ``init.d-posix/airframes/
+<id>_<name>``) and selected with ``PX4_SYS_AUTOSTART``: it sources ``rc.vtol_defaults`` and
+``param set-default``s each airframe parameter, as PX4's own airframes do, then ``param set``s
+the overrides. (Environment variables ``PX4_PARAM_<NAME>`` do not work for this: rcS applies
+them *before* the airframe script, and a value equal to PX4's built-in default stays "default"
+and then takes the airframe script's ``set-default``: ``PWM_MAIN_REV 0`` over SITL airframe 1041
+reads 96, reversing an elevon.)
+
+PX4's start-up script runs its client commands (``px4-param``, ...) from the PATH: where the
+build's ``bin/px4-*`` are not links to ``px4`` (a copy that lost them) the run gets its own
+links in ``ROOT/.bin``. PX4's console (stdout and stderr) goes to a log file; :meth:`tail`
+shows its last lines. :meth:`stop` sends SIGTERM to PX4's process group, SIGKILL after a
+timeout. PX4 in SITL binds UDP ``18570 + N`` (GCS link, sending to 14550), ``14580 + N`` (API
+link, sending to ``14540 + N``) and a few more: :func:`check_ports` refuses to start a second
+PX4 on the same instance (that one would fail to bind and mislead the ground station).
 """
 
 from __future__ import annotations
@@ -104,19 +112,24 @@ class Px4Process:
     Parameters
     ----------
     install : the build (:func:`find_px4`).
-    airframe : ``SYS_AUTOSTART`` of a SITL airframe in ``etc/init.d-posix/airframes``.
-    parameters : PX4 parameter name -> value, set at boot.
+    airframe : ``SYS_AUTOSTART`` of the generated airframe script (an id no airframe of the
+        build uses).
+    parameters : PX4 parameter name -> value, the airframe's (``param set-default``).
+    overrides : name -> value set after them (``param set``).
     instance : PX4 instance N (simulator TCP port 4560 + N).
     log_path : the console log (default ``ROOT/px4-console.log``).
     root : the root folder (default: a fresh temporary folder, removed by :meth:`stop`); an
         existing one must be empty.
+    name : the airframe script's name (``<airframe>_<name>``).
     """
 
     def __init__(self, install: Px4Install, airframe: int, parameters: dict[str, float | int],
-                 *, instance: int = 0, log_path: str | Path | None = None,
-                 root: str | Path | None = None) -> None:
+                 *, overrides: dict[str, float | int] | None = None, instance: int = 0,
+                 log_path: str | Path | None = None, root: str | Path | None = None,
+                 name: str = "twing") -> None:
         self.install, self.airframe, self.instance = install, int(airframe), int(instance)
-        self.parameters = dict(parameters)
+        self.parameters, self.overrides = dict(parameters), dict(overrides or {})
+        self.name = name
         self._own_root = root is None
         if root is None:
             self.root = Path(tempfile.mkdtemp(prefix=f"px4-sitl-{self.instance}-"))
@@ -129,6 +142,38 @@ class Px4Process:
         self.log_path = Path(log_path) if log_path else self.root / "px4-console.log"
         self.proc: subprocess.Popen | None = None
         self._log = None
+
+    def airframe_script(self) -> str:
+        """The airframe script (module docstring)."""
+        lines = ["#!/bin/sh", f"# @name {self.name} (written by twing-sim for this run)",
+                 "# @type VTOL Tailsitter", "# @class VTOL", "",
+                 ". ${R}etc/init.d/rc.vtol_defaults", ""]
+        lines += [f"param set-default {k} {_param_text(v)}" for k, v in self.parameters.items()]
+        lines += [f"param set {k} {_param_text(v)}" for k, v in self.overrides.items()]
+        return "\n".join(lines) + "\n"
+
+    def romfs(self) -> Path:
+        """The per-run ROMFS overlay with the airframe script (module docstring)."""
+        etc, out = self.install.etc, self.root / ".romfs"
+        airframes = out / "init.d-posix" / "airframes"
+        taken = [f.name for f in (etc / "init.d-posix" / "airframes").iterdir()
+                 if f.name.split("_", 1)[0] == str(self.airframe)]
+        if taken:
+            raise Px4Error(f"airframe id {self.airframe} is taken by the build's {taken[0]}: "
+                           "choose another autostart id")
+        airframes.mkdir(parents=True, exist_ok=True)
+        for entry in etc.iterdir():
+            if entry.name != "init.d-posix":
+                (out / entry.name).symlink_to(entry)
+        for entry in (etc / "init.d-posix").iterdir():
+            if entry.name != "airframes":
+                (out / "init.d-posix" / entry.name).symlink_to(entry)
+        for entry in (etc / "init.d-posix" / "airframes").iterdir():
+            (airframes / entry.name).symlink_to(entry)
+        script = airframes / f"{self.airframe}_{self.name}"
+        script.write_text(self.airframe_script())
+        script.chmod(0o755)
+        return out
 
     def client_bin(self) -> Path:
         """The folder with PX4's client commands: the build's ``bin`` where its ``px4-*`` are
@@ -148,25 +193,24 @@ class Px4Process:
         return own
 
     def environment(self) -> dict[str, str]:
-        """PX4's environment: ours, ``PX4_SYS_AUTOSTART`` and one ``PX4_PARAM_*`` per
-        parameter (any inherited ``PX4_PARAM_*`` / ``PX4_SIM*`` removed)."""
+        """PX4's environment: ours with ``PX4_SYS_AUTOSTART`` (any inherited ``PX4_PARAM_*``,
+        ``PX4_SIM*``, ``PX4_GZ*`` removed: they would change the airframe)."""
         env = {k: v for k, v in os.environ.items()
                if not k.startswith(("PX4_PARAM_", "PX4_SIM", "PX4_SYS_AUTOSTART", "PX4_GZ"))}
         env["PX4_SYS_AUTOSTART"] = str(self.airframe)
         env["PATH"] = f"{self.client_bin()}{os.pathsep}{env.get('PATH', '')}"
-        for name, value in self.parameters.items():
-            env[f"PX4_PARAM_{name}"] = _param_text(value)
         return env
 
     def start(self) -> None:
         """Start PX4 (returns at once; PX4 then connects to the simulator port)."""
         check_ports(self.instance)
+        cmd = [str(self.install.binary), "-d", "-i", str(self.instance), "-w", str(self.root),
+               str(self.romfs())]
+        env = self.environment()
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         self._log = open(self.log_path, "wb")  # noqa: SIM115 (closed by stop())
-        cmd = [str(self.install.binary), "-d", "-i", str(self.instance), "-w", str(self.root),
-               str(self.install.etc)]
         try:
-            self.proc = subprocess.Popen(cmd, cwd=self.root, env=self.environment(),
+            self.proc = subprocess.Popen(cmd, cwd=self.root, env=env,
                                          stdin=subprocess.DEVNULL, stdout=self._log,
                                          stderr=subprocess.STDOUT, start_new_session=True)
         except OSError as e:

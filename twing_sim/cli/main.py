@@ -348,6 +348,18 @@ def _add_sitl(commands) -> None:
                    "sitl-<autopilot>.parquet)")
     p.add_argument("--rerun", metavar="FILE.rrd", help="also write a rerun recording")
     p.add_argument("--json", action="store_true", help="one JSON summary on stdout")
+    p.add_argument("--px4", metavar="DIR", help="start PX4 SITL from this build folder (bin/px4 "
+                   "+ etc/, e.g. PX4-Autopilot/build/px4_sitl_default) with the vehicle's PX4 "
+                   "airframe, and stop it on exit")
+    p.add_argument("--px4-param", action="append", metavar="NAME=VALUE",
+                   help="with --px4: set one more PX4 parameter at boot (repeatable)")
+    p.add_argument("--px4-log", metavar="FILE", help="with --px4: PX4's console log (default "
+                   "the flight log's name with .px4.log)")
+    p.add_argument("--px4-root", metavar="DIR", help="with --px4: PX4's root folder (new or "
+                   "empty; kept, with PX4's parameters and ULog in log/); default a temporary "
+                   "one, removed on exit")
+    p.add_argument("--px4-boot-timeout", type=finite_float, default=60.0, metavar="S",
+                   help="with --px4: fail if PX4 has not connected after S seconds (default 60)")
     p.set_defaults(handler=_lazy("twing_sim.cli.sitl", "run_sitl"))
 
 
