@@ -58,6 +58,7 @@ class GroundStation:
         self.alt_m = 0.0  # height above home, PX4's estimate (LOCAL_POSITION_NED)
         self.vtol_state = 0
         self.landed_state = 0
+        self.system = self.instance + 1  # PX4 sets MAV_SYS_ID = instance + 1
         self._deadline = time.monotonic() + self.wall_timeout_s
 
     def close(self) -> None:
@@ -79,6 +80,7 @@ class GroundStation:
         if hasattr(msg, "time_boot_ms"):
             self.t_boot_s = max(self.t_boot_s, msg.time_boot_ms / 1000.0)
         if t == "HEARTBEAT" and msg.get_srcComponent() == 1:
+            self.system = msg.get_srcSystem()
             self.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
         elif t == "LOCAL_POSITION_NED":
             self.alt_m = -msg.z
@@ -105,7 +107,7 @@ class GroundStation:
     def command(self, cmd: int, *params: float, accept_wait_s: float = 5.0) -> int:
         """COMMAND_LONG ``cmd``; the COMMAND_ACK result (MAV_RESULT)."""
         p = (list(params) + [0.0] * 7)[:7]
-        self.link.mav.command_long_send(1, 1, cmd, 0, *p)
+        self.link.mav.command_long_send(self.system, 1, cmd, 0, *p)
         end = time.monotonic() + accept_wait_s
         while time.monotonic() < end:
             msg = self.link.recv_match(blocking=True, timeout=0.1)
