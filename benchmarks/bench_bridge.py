@@ -9,7 +9,14 @@ actuator decoding and mixing, and the two socket hops. Also: the same path witho
 (issue 7): >= 2,000 steps/s (8x real time at 250 Hz). The test database (coarse grid) is used;
 the lookup cost does not depend on the grid size.
 
-    python benchmarks/bench_bridge.py [--seconds S]
+With ``--px4 DIR`` (a PX4 SITL build: ``bin/px4`` + ``etc/``) it measures instead the lockstep
+rate against the real PX4: ``twing-sim sitl --autopilot px4 --px4 DIR`` runs for ``--seconds``
+of wall time after PX4's first actuator message (PX4 booted, disarmed on the ground: its
+estimator, controllers and logger running), then is stopped with SIGINT; the figure is the
+steps after the ``lockstep`` event over the wall time since it (the flight test's rate in
+flight is within a few percent of it).
+
+    python benchmarks/bench_bridge.py [--seconds S] [--px4 DIR [--instance N]]
 """
 
 from __future__ import annotations
@@ -61,10 +68,58 @@ def _instant_peer(port: int, ready) -> None:
                 return
 
 
+def _real_px4(px4_dir: str, seconds: float, instance: int) -> int:
+    """Lockstep steps/s against a real PX4 (module docstring)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from twing_sim.database import cache as aero_cache
+
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "bench.parquet"
+        cmd = [sys.executable, "-m", "twing_sim.cli.main", "sitl", "--autopilot", "px4",
+               "--px4", px4_dir, "--instance", str(instance), "--seed", "1", "--database",
+               str(aero_cache.test_database()), "--log", str(log), "--json"]
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env={**os.environ, "NUMBA_NUM_THREADS": "1"})
+        t_lock = None
+        for line in proc.stderr:
+            if "[lockstep]" in line and t_lock is None:
+                t_lock = time.monotonic()
+            if t_lock is not None and time.monotonic() - t_lock >= seconds:
+                break
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    if proc.returncode != 0 or t_lock is None:
+        print(err[-3000:], file=sys.stderr)
+        return 1
+    doc = json.loads(out)
+    lock = next(e for e in doc["events"] if e["kind"] == "lockstep")
+    steps = doc["steps"] - lock["step"]
+    wall = doc["seconds"] - lock["wall_s"]
+    rate = steps / wall
+    print(f"real PX4 ({px4_dir}), lockstep: {steps} steps in {wall:.1f} s: {rate:.0f} steps/s, "
+          f"{rate * 0.004:.2f}x real time; link {doc['link']['bad_frames']} bad frames, "
+          f"{doc['link']['timeouts']} timeouts")
+    figures = {"px4_lockstep_steps_per_s": round(rate, 1),
+               "px4_lockstep_real_time_factor": round(rate * 0.004, 2)}
+    print(json.dumps({"benchmark": "bench_bridge", "figures": figures, "peer": "px4"}))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=3.0, help="timing budget per figure")
+    ap.add_argument("--px4", metavar="DIR", help="measure against a real PX4 SITL build instead")
+    ap.add_argument("--instance", type=int, default=5, help="PX4 instance for --px4")
     args = ap.parse_args()
+    if args.px4:
+        return _real_px4(args.px4, max(args.seconds, 10.0), args.instance)
     import numba
 
     from twing_sim.bridge.lockstep import Lockstep

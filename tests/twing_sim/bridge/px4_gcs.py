@@ -254,3 +254,30 @@ def fly_hover(gcs: GroundStation, hover_s: float = 60.0) -> dict[str, tuple[floa
     t1 = gcs.t_boot_s
     gcs.land()
     return {"armed": (t_arm, t_arm), "hover": (t0, t1), "landing": (t1, gcs.t_boot_s)}
+
+
+def fly_transitions(gcs: GroundStation, hover_s: float = 20.0, cruise_s: float = 60.0
+                    ) -> dict[str, tuple[float, float]]:
+    """Arm, take off to 20 m, hover, front transition, fly ``cruise_s`` (PX4 loiters in
+    Hold), back transition, hover, land. Phase windows in PX4 (= plant) time."""
+    gcs.connect()
+    t_arm = gcs.arm_and_take_off()
+    gcs.wait("climb to 19.5 m", lambda: gcs.alt_m > 19.5, 60.0)
+    gcs.hold(5.0)
+    t0 = gcs.t_boot_s
+    gcs.hold(hover_s)
+    t1 = gcs.t_boot_s
+    gcs.transition(to_fixed_wing=True)
+    gcs.wait("front transition", lambda: gcs.vtol_state == mav.MAV_VTOL_STATE_FW, 30.0)
+    t2 = gcs.t_boot_s
+    gcs.hold(cruise_s)
+    t3 = gcs.t_boot_s
+    gcs.transition(to_fixed_wing=False)
+    gcs.wait("back transition", lambda: gcs.vtol_state == mav.MAV_VTOL_STATE_MC, 30.0)
+    t4 = gcs.t_boot_s
+    gcs.hold(10.0)
+    t5 = gcs.t_boot_s
+    gcs.land()
+    return {"armed": (t_arm, t_arm), "hover": (t0, t1), "front_transition": (t1, t2),
+            "cruise": (t2 + 10.0, t3), "back_transition": (t3, t4), "hover_after": (t4, t5),
+            "landing": (t5, gcs.t_boot_s)}
