@@ -179,7 +179,10 @@ def judge(log: dict, windows: dict[str, tuple[float, float]]) -> dict[str, dict[
     """Figures per phase of the plant's truth log (``t_s``, ``state`` as ``Simulator.log``:
     steps x 1 vehicle). ``windows``: phase -> (t0, t1) s of plant time; ``hover*`` phases
     get ``horizontal_rms_m`` (about the phase's mean position), ``height_rms_m`` (about its
-    mean height), ``mean_height_m`` and ``max_tilt_deg``; ``landing`` gets
+    mean height), ``mean_height_m`` and ``max_tilt_deg``; ``*transition`` phases
+    ``height_lost_m`` (start height minus the lowest height in the phase); ``cruise`` the
+    airspeed ``airspeed_mean_mps``, ``_min``, ``_max`` (|v - wind|) and ``height_min_m`` /
+    ``height_max_m``; ``landing`` gets
     ``touchdown_mps`` (the sink rate when the feet reach the ground: height 0.05 m above the
     final rest height) and ``final_tilt_deg``."""
     t = np.asarray(log["t_s"])[:, 0]
@@ -198,6 +201,17 @@ def judge(log: dict, windows: dict[str, tuple[float, float]]) -> dict[str, dict[
                 "height_rms_m": float(np.std(h)), "mean_height_m": float(h.mean()),
                 "max_tilt_deg": float(_tilt_deg(q[sel]).max()),
                 "seconds": float(t1 - t0)}
+        elif name.endswith("transition"):
+            h = -p[:, 2]
+            out[name] = {"height_lost_m": float(h[0] - h.min()), "seconds": float(t1 - t0)}
+        elif name == "cruise":
+            air = np.linalg.norm(vel[sel] - np.asarray(log["wind_ned_mps"])[sel, 0], axis=1)
+            h = -p[:, 2]
+            out[name] = {"airspeed_mean_mps": float(air.mean()),
+                         "airspeed_min_mps": float(air.min()),
+                         "airspeed_max_mps": float(air.max()),
+                         "height_min_m": float(h.min()), "height_max_m": float(h.max()),
+                         "seconds": float(t1 - t0)}
         elif name == "landing":
             h, vd = -p[:, 2], vel[sel][:, 2]
             rest = h[-1]

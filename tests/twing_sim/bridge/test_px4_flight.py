@@ -58,3 +58,39 @@ def test_px4_takes_off_hovers_60_s_and_lands(tmp_path):
     assert hover["max_tilt_deg"] <= 10.0, figures
     assert landing["touchdown_mps"] <= 1.0, figures
     assert landing["final_tilt_deg"] <= 5.0 and landing["final_height_m"] < 0.7, figures
+
+
+@pytest.mark.slow  # ~210 s of simulated flight: 55-75 s wall here, minutes when loaded
+@pytest.mark.xfail(reason="fixed-wing airspeed not held: PX4 loiters at 36-39 m/s against "
+                   "FW_AIRSPD_TRIM 30 (TECS asks 30.75 m/s and 8 deg pitch at 0.09 throttle; "
+                   "the FW pitch loop does not reach it); transitions, hover and landing pass",
+                   strict=False)
+def test_px4_mission_hover_transition_cruise_back_and_land(tmp_path):
+    """The whole issue-14 mission: hover 20 s, front transition, 60 s of fixed-wing flight
+    (PX4 loiters in Hold), back transition, hover 10 s, land. Judged on the truth log against
+    issue 14's limits: height lost per transition <= 5 m, fixed-wing airspeed within +-2 m/s of
+    FW_AIRSPD_TRIM (after 10 s of settling), upright at the end, touchdown <= 1 m/s."""
+    from twing_sim.vehicle.model import load_vehicle
+
+    trim = load_vehicle("twing").bridge.px4_airframe.values()["FW_AIRSPD_TRIM"]
+    log_path = tmp_path / "flight.parquet"
+    proc = px4_gcs.start_sitl(PX4_DIR, log_path, instance=INSTANCE,
+                              database=aero_cache.test_database())
+    gcs = px4_gcs.GroundStation(INSTANCE, wall_timeout_s=900.0)
+    try:
+        windows = px4_gcs.fly_transitions(gcs, hover_s=20.0, cruise_s=60.0)
+    finally:
+        gcs.close()
+        code, out = px4_gcs.stop_sitl(proc)
+    assert code == 0, Path(f"{log_path}.stderr").read_text()[-3000:]
+    log, _ = load_log(log_path)
+    figures = px4_gcs.judge(log, {k: v for k, v in windows.items() if k != "armed"})
+    print(json.dumps(figures, indent=1))
+    assert figures["hover"]["horizontal_rms_m"] <= 0.5, figures
+    assert figures["hover"]["max_tilt_deg"] <= 10.0, figures
+    assert figures["front_transition"]["height_lost_m"] <= 5.0, figures
+    assert figures["back_transition"]["height_lost_m"] <= 5.0, figures
+    cruise = figures["cruise"]
+    assert abs(cruise["airspeed_mean_mps"] - trim) <= 2.0, figures
+    assert figures["landing"]["touchdown_mps"] <= 1.0, figures
+    assert figures["landing"]["final_tilt_deg"] <= 5.0, figures

@@ -174,3 +174,27 @@ def test_cli_rejects_a_folder_without_px4_before_starting_anything(tmp_path):
                           "ardupilot", "--px4", str(tmp_path)], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 2 and "--autopilot px4" in out.stderr
+
+
+def test_cli_reports_a_px4_that_dies_and_still_writes_the_log(tmp_path):
+    """The whole command with a stand-in PX4 that fails at boot: exit code 2, PX4's last lines
+    on stderr, the flight log written, PX4 not left running."""
+    from twing_sim.database import cache as aero_cache
+
+    install = _fake_px4(tmp_path, 'echo "INFO  [px4] startup script: etc/init.d-posix/rcS"\n'
+                        'echo "ERROR [simulator_mavlink] no such airframe"\n'
+                        "echo $$ > px4.pid\nexit 1\n")
+    log = tmp_path / "flight.parquet"
+    out = subprocess.run([sys.executable, "-m", "twing_sim.cli.main", "sitl", "--autopilot",
+                          "px4", "--px4", str(install.binary.parents[1]), "--instance",
+                          str(INSTANCE),
+                          "--database", str(aero_cache.test_database()), "--log", str(log),
+                          "--px4-root", str(tmp_path / "root")],
+                         capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "NUMBA_NUM_THREADS": "1"})
+    assert out.returncode == 2, out.stderr
+    assert "PX4 exited with code 1" in out.stderr
+    assert "no such airframe" in out.stderr  # PX4's last console lines
+    assert log.exists() and (tmp_path / "flight.px4.log").exists()
+    pid = int((tmp_path / "root" / "px4.pid").read_text())
+    assert not _alive(pid)
