@@ -94,3 +94,30 @@ def test_px4_mission_hover_transition_cruise_back_and_land(tmp_path):
     assert abs(cruise["airspeed_mean_mps"] - trim) <= 2.0, figures
     assert figures["landing"]["touchdown_mps"] <= 1.0, figures
     assert figures["landing"]["final_tilt_deg"] <= 5.0, figures
+
+
+@pytest.mark.slow  # 600 s of simulated rest: ~2.5 min wall at ~1,100 steps/s
+def test_px4_rests_10_min_without_a_preflight_failure(tmp_path):
+    """PX4's EKF accepts the plant's sensors for 10 minutes at rest on the ground (issue 14):
+    once PX4 says "Ready for takeoff", its console shows no "Preflight Fail" (GPS drift,
+    accelerometer bias, heading, ...) for the rest of 600 s, and it still accepts arming."""
+    from pymavlink.dialects.v20 import common as mav
+
+    log_path = tmp_path / "rest.parquet"
+    proc = px4_gcs.start_sitl(PX4_DIR, log_path, instance=INSTANCE,
+                              database=aero_cache.test_database())
+    gcs = px4_gcs.GroundStation(INSTANCE, wall_timeout_s=900.0)
+    try:
+        gcs.connect()
+        gcs.wait("600 s of PX4 time", lambda: gcs.t_boot_s >= 600.0, 650.0)
+        armed = gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    finally:
+        gcs.close()
+        code, _ = px4_gcs.stop_sitl(proc)
+    assert code == 0
+    console = log_path.with_suffix(".px4.log").read_text(errors="replace")
+    ready = console.find("Ready for takeoff")
+    assert ready >= 0, console[-3000:]
+    fails = [line for line in console[ready:].splitlines() if "Preflight Fail" in line]
+    assert fails == [], fails
+    assert armed == mav.MAV_RESULT_ACCEPTED
