@@ -288,7 +288,7 @@ def wing_midchord_distance(geometry: AeroGeometry, prop: Propeller) -> float | N
     """Eq. 1's distance s from the disc to the wing mid-chord, m: along the thrust axis
     (positive behind the disc), to the mid-chord of the first WING surface at the disc
     centre's spanwise station (taper and sweep included); None without a wing. For the
-    demonstrator s = 0.320 + 0.336/2 = 0.488 m (1.6 ft, DESIGN.md)."""
+    demonstrator s = 0.320 + 0.336/2 = 0.488 m (1.6 ft, the paper's Sec. II B)."""
     wing = next((s for s in geometry.surfaces if s.kind is SurfaceKind.WING), None)
     if wing is None:
         return None
