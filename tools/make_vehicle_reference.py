@@ -105,8 +105,10 @@ TABLES: dict[str, str] = {
               "(pwm - 1500) / 500 for a surface. Absent: the built-in table of the default "
               "airframe (see [SITL](sitl.md)).",
     "bridge.px4": "PX4's table: starts from the built-in table of `airframe` (13200: two "
-                  "motors and two elevons; 1041: PX4's four-motor SITL tail-sitter); "
-                  "`replace = true` keeps only the entries given here.",
+                  "motors and two elevons; PX4's four-motor 1041 is refused: it cannot fly "
+                  "this plant); `replace = true` keeps only the entries given here; "
+                  "`parameters` names the PX4 airframe file that `twing-sim sitl --px4 DIR` "
+                  "applies (relative to the vehicle file; see [SITL](sitl.md)).",
     "bridge.px4.output": "One actuator's entry (overrides or adds to the built-in table). "
                          "Propellers take `scale` and `offset`, control surfaces `scale_deg` "
                          "and `offset_deg`.",
@@ -151,6 +153,9 @@ MEANING: dict[str, str] = {
     "beta_deg", "stiffness_Npm": "spring stiffness", "damping_Nspm": "damper",
     "friction_coefficient": "Coulomb friction coefficient",
     "airframe": "which built-in table to start from",
+    "parameters": "the PX4 airframe file for `sitl --px4` (optional)",
+    "position_correlation_time_s": "correlation time of the wandering position error",
+    "position_white_std_m": "white position noise per fix, 1 sigma",
     "replace": "true: only the entries of this table", "output": "actuator entries",
     "actuator": "the plant actuator this entry drives",
     "channels": "0-based output channels, averaged (PX4 0-15, ArduPilot 0-31)",
@@ -221,7 +226,13 @@ def _recording(tables: dict[str, TableInfo]):
     def info(t) -> TableInfo:
         return tables.setdefault(_norm(t.path), TableInfo())
 
+    def other_file(t) -> bool:
+        """A PX4 airframe file (``[bridge.px4] parameters``): its own format, in sitl.md."""
+        return Path(str(t.file)).parent.name == "px4"
+
     def allow(self, required, optional=()):
+        if other_file(self):
+            return saved["allow"](self, required, optional)
         ti = info(self)
         for k in (*required, *optional):
             ti.keys.setdefault(k, None)
@@ -231,6 +242,8 @@ def _recording(tables: dict[str, TableInfo]):
         return saved["allow"](self, required, optional)
 
     def raw(self, key, default, allowed):
+        if other_file(self):
+            return saved["_raw"](self, key, default, allowed)
         ti = info(self)
         k = ti.keys.get(key) or Key()
         k.allowed = allowed
@@ -241,7 +254,7 @@ def _recording(tables: dict[str, TableInfo]):
         return saved["_raw"](self, key, default, allowed)
 
     def check_numbers(self, key, values, **kw):
-        if "[" not in key:
+        if "[" not in key and not other_file(self):
             words = Table._array_words(kw.get("length"), kw.get("min_length", 1), kw.get("ge"),
                                        kw.get("gt"), kw.get("le"), kw.get("lt"),
                                        kw.get("increasing", False))
@@ -252,6 +265,8 @@ def _recording(tables: dict[str, TableInfo]):
         return saved["check_numbers"](self, key, values, **kw)
 
     def tables_(self, key):
+        if other_file(self):
+            return saved["tables"](self, key)
         tables.setdefault(_norm(self.key_path(key)), TableInfo()).array = True
         k = info(self).keys.get(key) or Key()
         k.allowed = f"an array of tables ([[{_norm(self.key_path(key))}]])"
@@ -287,7 +302,8 @@ def _full_sample(data_dir: Path) -> dict:
     outputs = [{"actuator": "port_propeller", "channels": [1], "scale": 1.0, "offset": 0.0},
                {"actuator": "elevon_port", "channels": [4], "scale_deg": -25.0,
                 "offset_deg": 0.0}]
-    data["bridge"] = {"px4": {"airframe": 13200, "replace": False, "output": outputs},
+    data["bridge"] = {"px4": {"airframe": 13200, "replace": False, "output": outputs,
+                              "parameters": "px4/twing.toml"},
                       "ardupilot": {"airframe": "tailsitter", "replace": False,
                                     "output": copy.deepcopy(outputs)}}
     return data
