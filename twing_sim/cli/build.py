@@ -8,8 +8,10 @@ for a vehicle into one database file (``--out``, else the user cache of
 progress bar and checkpoints in ``OUT.work``; an interrupted build (Ctrl-C, SIGTERM, a kill)
 goes on with ``--resume``. stdout gets one line: the file written.
 
-``aero info FILE``: a summary of a database file (axes, counts, provenance); ``--json``
-prints ``{"conditions", "axes": {NAME: {"min", "max", "n", "unit"}}, ...provenance}``.
+``aero info FILE``: a summary of a database file (axes, counts, provenance, its cache key and
+what would make the cache rebuild it); ``--json`` prints ``{"conditions", "axes": {NAME:
+{"min", "max", "n", "unit"}}, "cache_key", "cache_file", "rebuild_triggers": {"rebuild",
+"no rebuild"}, ...provenance}``.
 """
 
 from __future__ import annotations
@@ -149,6 +151,11 @@ def info_document(ds, path: Path) -> dict:
     doc["deflection_deg"] = [_round(d) for d in np.degrees(ds["deflection"].values)]
     doc["rate_cases"] = [str(c) for c in ds["rate_case"].values]
     doc["variables"] = {v: list(ds[v].dims) for v in ds.data_vars}
+    from twing_sim.database.cache import REBUILD_TRIGGERS, cache_key_of_file
+
+    key = cache_key_of_file(ds.attrs)
+    doc["cache_key"], doc["cache_file"] = key if key is not None else ("", "")
+    doc["rebuild_triggers"] = {k: list(v) for k, v in REBUILD_TRIGGERS.items()}
     return doc
 
 
@@ -167,7 +174,12 @@ def _info_table(doc: dict) -> str:
     lines += ["", "  controls: " + ", ".join(doc["controls"]),
               "  deflections, deg: " + ", ".join(f"{d:g}" for d in doc["deflection_deg"]),
               "  propellers: " + ", ".join(doc["propellers"]),
-              "  rate derivatives: " + ", ".join(doc["rate_cases"])]
+              "  rate derivatives: " + ", ".join(doc["rate_cases"]), "",
+              f"  cache key {doc['cache_key'][:16] or '(none: attributes missing)'}"
+              + (f" (cache file name {doc['cache_file']})" if doc["cache_file"] else ""),
+              "  rebuilt on a change of: " + "; ".join(doc["rebuild_triggers"]["rebuild"]),
+              "  shared, not rebuilt, across: "
+              + "; ".join(doc["rebuild_triggers"]["no rebuild"])]
     return "\n".join(lines)
 
 

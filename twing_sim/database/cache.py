@@ -1,7 +1,10 @@
 """The aero-database cache: the one place where the plant calls the solver (docs/architecture.md).
 
 Databases live in ``platformdirs.user_cache_dir("twing-sim")`` (or ``$TWING_SIM_CACHE_DIR``),
-one file per (vehicle aero hash, solver fingerprint, grid, envelope hash)::
+one file per aero content, ``aero-{n_span}x{n_chord}-{key}.nc`` (``cache_key``): the vehicle's
+``aero_hash``, the solver fingerprint, the grid and the envelope's content hash. Names (the
+vehicle's, the envelope's) are not in it, so vehicles with the same aero share one file;
+``REBUILD_TRIGGERS`` says what changes the key and what does not::
 
     load_or_build("twing")                      # -> Path of the medium-grid default database
     load_or_build(vehicle, grid="coarse", envelope="test", progress=False)
@@ -47,8 +50,24 @@ from twing_sim.vehicle.validation import ConfigError, Table, content_hash, load_
 if TYPE_CHECKING:  # the solver loads on first use, not with this module
     from aero.envelope import Envelope
 
-__all__ = ["EnvelopeFileError", "LoadedEnvelope", "build", "cache_dir", "database_path",
-           "load_envelope", "load_or_build", "shipped_envelopes", "test_database"]
+__all__ = ["REBUILD_TRIGGERS", "EnvelopeFileError", "LoadedEnvelope", "build", "cache_dir",
+           "cache_key", "cache_key_of_file", "database_path", "load_envelope", "load_or_build",
+           "shipped_envelopes", "test_database"]
+
+#: What makes the cache build a new database (the key changes) and what never does. The
+#: CG is in the key: the rate derivatives are taken about it and a CG move changes them by
+#: terms (dF/dv of the translational velocity omega x d) that the file does not store, so a
+#: moment transfer alone would not reproduce a rebuild (docs/getting-started.md).
+REBUILD_TRIGGERS = {
+    "rebuild": ("surface geometry and sections", "control-surface layout and travel",
+                "body", "propellers (geometry, blades, position, axis, sections)",
+                "engine curves of the propellers", "CG position ([mass] cg_m)",
+                "reference area/chord/span", "grid", "envelope content",
+                "solver version or fingerprint (numerical constants, shipped data)"),
+    "no rebuild": ("vehicle name and description", "mass", "inertia", "sensors", "bridge",
+                   "contact points", "servo bandwidth and rate limits", "envelope name",
+                   "file formatting (comments, key order, 1 vs 1.0)"),
+}
 
 FT = 0.3048
 _NAME = r"[A-Za-z][A-Za-z0-9_\-]*"
@@ -186,19 +205,48 @@ def _envelope(envelope) -> LoadedEnvelope:
     return envelope if isinstance(envelope, LoadedEnvelope) else load_envelope(envelope)
 
 
-def database_path(vehicle, grid: str = "medium",
-                  envelope: str | Path | LoadedEnvelope = "default") -> Path:
-    """Where the cache keeps (or will keep) the database of these inputs."""
-    import aero
+def _key(aero_hash: str, fingerprint: str, n_span: int, n_chord: int,
+         envelope_hash: str) -> str:
+    return content_hash({"aero_hash": aero_hash, "solver_fingerprint": fingerprint,
+                         "grid": [int(n_span), int(n_chord)], "envelope": envelope_hash})
+
+
+def _file_name(n_span: int, n_chord: int, key: str) -> str:
+    return f"aero-{int(n_span)}x{int(n_chord)}-{key[:20]}.nc"
+
+
+def cache_key(vehicle, grid: str = "medium",
+              envelope: str | Path | LoadedEnvelope = "default") -> str:
+    """The content key of a database (sha256 hex): the vehicle's ``aero_hash``, the solver
+    fingerprint, the grid's panel counts and the envelope's content hash."""
     from aero.database import solver_fingerprint
     from aero.mesh import Grid
 
     vehicle, env = _vehicle(vehicle), _envelope(envelope)
     g = Grid.parse(grid)
-    key = content_hash({"aero_hash": vehicle.aero_hash, "solver": aero.SOLVER_VERSION,
-                        "solver_fingerprint": solver_fingerprint(),
-                        "grid": [g.n_span, g.n_chord], "envelope": env.hash})
-    return cache_dir() / (f"{vehicle.name}-{g.n_span}x{g.n_chord}-{env.name}-{key[:16]}.nc")
+    return _key(vehicle.aero_hash, solver_fingerprint(), g.n_span, g.n_chord, env.hash)
+
+
+def cache_key_of_file(attrs) -> tuple[str, str] | None:
+    """``(key, cache file name)`` from a database file's attributes, or None when they lack
+    one of ``aero_hash``, ``solver_fingerprint``, ``grid_n_span``, ``grid_n_chord``,
+    ``envelope_hash``."""
+    names = ("aero_hash", "solver_fingerprint", "grid_n_span", "grid_n_chord", "envelope_hash")
+    if any(n not in attrs for n in names):
+        return None
+    a, f, n_span, n_chord, e = (attrs[n] for n in names)
+    key = _key(str(a), str(f), int(n_span), int(n_chord), str(e))
+    return key, _file_name(n_span, n_chord, key)
+
+
+def database_path(vehicle, grid: str = "medium",
+                  envelope: str | Path | LoadedEnvelope = "default") -> Path:
+    """Where the cache keeps (or will keep) the database of these inputs: a file named by
+    the content key (``cache_key``), shared by every vehicle with the same aero."""
+    from aero.mesh import Grid
+
+    g = Grid.parse(grid)
+    return cache_dir() / _file_name(g.n_span, g.n_chord, cache_key(vehicle, grid, envelope))
 
 
 def build(vehicle, out: str | Path, grid: str = "medium",

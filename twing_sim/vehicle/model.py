@@ -42,8 +42,11 @@ conversion to SI) of everything loaded except the vehicle's own ``name``, its
 ``description``, ``source_path`` and the ``[bridge]`` table (autopilot wiring, not the
 plant): comments, whitespace, key order, int-vs-float spelling and CSV-vs-inline blades do not
 change it; any value or component name does (component names
-key the aero database). ``Vehicle.aero_hash`` covers ``aero`` only (geometry, propellers,
-engine curves, CG, control limits): what an aero database depends on.
+key the aero database). ``Vehicle.aero_hash`` covers ``aero`` only (geometry, sections,
+propellers, their engine curves, CG, reference dimensions, control layout and travel): what
+an aero database depends on, the vehicle part of the cache key
+(``twing_sim.database.cache.cache_key``). Never in it: the names of the vehicle and its file,
+mass, inertia, sensors, ``[bridge]``, contact points, servo bandwidth and rate limits.
 
 Vehicle layer: imports only ``aero.geometry`` from the project (and the stdlib-only
 validation helpers of ``twing_sim.vehicle.validation`` and the sensor and autopilot-output
