@@ -40,6 +40,7 @@ from aero.slipstream import (
     slipstream_frame,
     slipstream_velocity,
 )
+from aero.threads import solver_threads
 from aero.vec import cross
 from aero.viscous import body_parasite_drag, viscous_correction
 
@@ -334,6 +335,7 @@ def _moment_sum(arm: np.ndarray, force: np.ndarray) -> np.ndarray:
     return np.stack([fz @ ay - fy @ az, fx @ az - fz @ ax, fy @ ax - fx @ ay], axis=-1)
 
 
+@solver_threads
 def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                     settings: CaseSettings = CaseSettings(),
                     models: tuple | None = None,

@@ -14,8 +14,9 @@ regimes with ``mirror_beta`` (when the vehicle is symmetric,
 :func:`aero.envelope.mirror_map`) and writes the file of docs/database_schema.md atomically
 (temporary name, then ``os.replace``). Nothing in the file depends on the clock, on the
 worker count or on the order in which workers finish: the same inputs give identical data
-(and identical bytes). (An executor whose workers run multi-threaded BLAS, such as a thread
-pool in this process, rounds the last bits differently, ~1e-13 relative.) The worker
+(and identical bytes). Each task runs one numba and one BLAS thread in whatever executor
+runs it (``solve_task``, ``aero.threads``); a user's explicit BLAS thread count is kept, and
+multi-threaded BLAS rounds the last bits differently (~1e-13 relative). The worker
 processes are spawned, so a script that builds must guard its entry point with
 ``if __name__ == "__main__":`` (as for any spawning multiprocessing code).
 
@@ -60,6 +61,7 @@ from aero.envelope import (
 from aero.geometry import AeroGeometry
 from aero.mesh import Grid
 from aero.propeller import flight_condition_velocity, propeller_frame
+from aero.threads import single_thread_env
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "DatabaseError", "build_database", "deflection_axis",
            "open_database", "required_variables", "validate"]
@@ -79,8 +81,7 @@ _FIELDS = {
     "prop_force": (("propeller", "axis"), "N"), "prop_moment": (("propeller", "axis"), "N m"),
     "prop_rpm": (("propeller",), "rev/min"), "prop_power": (("propeller",), "W"),
 }
-_WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
-               "MKL_NUM_THREADS": "1",
+_WORKER_ENV = {**single_thread_env(),  # one numba and one BLAS thread per worker process
                # glibc malloc: the per-condition arrays (0.1-6 MB) come from the heap, which
                # is kept, instead of fresh mmap pages that fault in at every condition
                "MALLOC_MMAP_THRESHOLD_": str(32 * 2**20), "MALLOC_TRIM_THRESHOLD_": str(2**30),
@@ -163,6 +164,20 @@ def solve_conditions(job: Job, conditions: np.ndarray) -> dict[str, np.ndarray]:
             "prop_power": (n_prop,)}
     return {k: np.asarray(v, dtype=float).reshape((len(v), *tail.get(k, np.shape(v)[1:])))
             for k, v in rows.items()}
+
+
+def solve_task(job: Job, conditions: np.ndarray) -> dict[str, np.ndarray]:
+    """``solve_conditions`` on one numba thread (one BLAS thread: ``solve_condition``), in
+    whatever worker runs it (a pool process, a dask worker's thread): the workers are the
+    parallelism, and their results do not depend on the executor's threads."""
+    import numba
+
+    before = numba.get_num_threads()  # numba's count is per calling thread
+    numba.set_num_threads(1)
+    try:
+        return solve_conditions(job, conditions)
+    finally:
+        numba.set_num_threads(before)
 
 
 def _worker_init(parent_pid: int) -> None:
@@ -450,7 +465,7 @@ def build_database(geometry: AeroGeometry, envelope: Envelope, out: str | Path, 
             while todo or pending:
                 while todo and (window is None or len(pending) < window):
                     task = todo.pop()
-                    pending[submit(solve_conditions, job, conditions[task[1]:task[2]])] = task
+                    pending[submit(solve_task, job, conditions[task[1]:task[2]])] = task
                 finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
                 for fut in finished:
                     k, s, e = pending.pop(fut)

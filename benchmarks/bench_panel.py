@@ -7,7 +7,9 @@ viscous corrections. The propeller solutions are included; the "w/o props" colum
 them, timed alone as ``solve_condition`` makes them (``aero.propeller_cache.solve_shared``,
 canonical azimuth frame, the mirror pair as one rotor, a fresh cache per condition).
 Median of ``--repeat`` runs after a warm-up, on the
-threads numba and BLAS are given (``NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1`` for one core).
+threads numba and BLAS are given (``NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1`` for one core;
+by default numba's threads, with the solver's BLAS on one thread and idle OpenMP threads
+asleep: ``aero.threads``; the JSON's ``threads`` says what ran).
 Targets (issue: panel method): medium <= 25 ms per condition on one core, fine <= 1 s.
 
     python benchmarks/bench_panel.py [--repeat 5] [--grids coarse,medium,fine]
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -97,7 +100,15 @@ def main(argv=None) -> int:
     for c, g, n, k, t, tp, ct, ctp in rows:
         print(f"  {c:<16} {g:<7} {n:>6d} {k:>5d} {t:>9.1f} {tp:>12.1f} {ct:>8.1f} {ctp:>13.1f}")
     print("  targets: medium <= 25 ms per condition on one core; fine <= 1 s")
-    print(json.dumps({"benchmark": "panel", "figures": figures, "peer": None}))
+    import numba
+    from threadpoolctl import threadpool_info
+
+    blas = sorted({d["num_threads"] for d in threadpool_info() if d["user_api"] == "blas"})
+    threads = {"numba": numba.get_num_threads(), "blas_outside_solver": blas,
+               "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY")}
+    print(f"  threads: {threads}")
+    print(json.dumps({"benchmark": "panel", "figures": figures, "threads": threads,
+                      "peer": None}))
     return 0
 
 

@@ -398,8 +398,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse: usage error (2) or --help / --version (0)
         code = exc.code
         return code if isinstance(code, int) else (EXIT_OK if code is None else EXIT_USAGE)
+    from aero.threads import set_process_defaults  # noqa: PLC0415 (stdlib-only, light)
     from twing_sim.vehicle.validation import ConfigError  # noqa: PLC0415 (stdlib-only, light)
 
+    set_process_defaults()  # one BLAS thread, idle OpenMP threads asleep (explicit env wins)
     try:
         return int(args.handler(args) or EXIT_OK)
     except (CliError, ConfigError) as exc:

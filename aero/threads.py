@@ -1,0 +1,136 @@
+"""Thread defaults of the solver: one pool of threads (numba's), BLAS single-threaded.
+
+A flight condition alternates numba-parallel kernels (influence matrices, the blade-element
+solve) with BLAS calls (the LU factorisation and solves of scipy, matrix products of numpy).
+numpy and scipy each ship their own OpenBLAS, each with its own threads, and an OpenBLAS
+thread busy-waits for a while after every call, as numba's OpenMP threads do after a
+parallel region: on a 2-core machine the three pools' spinning threads take the cores from
+the threads that work, and the 2-thread default was slower than one thread (docs/performance.md).
+So the solver runs its BLAS on one thread inside numba's pool (``solver_threads``), and numba's
+OpenMP threads sleep when idle (``OMP_WAIT_POLICY=PASSIVE``, set when this module is imported,
+which ``aero.cases`` does, so before numba's first parallel kernel loads libgomp; libgomp reads
+it only then).
+A process that runs one thread per worker (the database build's pool, ``single_thread_env``)
+gets one numba and one BLAS thread.
+
+Explicit settings win: a BLAS thread count in the environment (``OPENBLAS_NUM_THREADS``,
+``OMP_NUM_THREADS``, ``MKL_NUM_THREADS``, ...) leaves BLAS alone, an ``OMP_WAIT_POLICY`` or
+``GOMP_SPINCOUNT`` leaves the OpenMP wait alone, and ``NUMBA_NUM_THREADS`` is numba's own.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any, TypeVar
+
+__all__ = ["BLAS_THREAD_VARS", "blas_threads_explicit", "set_process_defaults",
+           "single_thread_env", "solver_threads"]
+
+#: Environment variables that set a BLAS library's thread count (threadpoolctl's list).
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS",
+                    "BLIS_NUM_THREADS", "GOTO_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+_WAIT_VARS = ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_BLOCKTIME")
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def blas_threads_explicit(environ=None) -> bool:
+    """Whether the environment sets a BLAS thread count (then it is left alone)."""
+    env = os.environ if environ is None else environ
+    return any(env.get(v) for v in BLAS_THREAD_VARS)
+
+
+def single_thread_env() -> dict[str, str]:
+    """The environment of a one-thread worker process (numba, OpenMP and BLAS)."""
+    return {"NUMBA_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+            "MKL_NUM_THREADS": "1"}
+
+
+def _passive_openmp_wait() -> None:
+    """``OMP_WAIT_POLICY=PASSIVE`` unless a wait setting is given: read by libgomp when it
+    loads (numba loads it with its first parallel kernel), no effect after that."""
+    if not any(os.environ.get(v) for v in _WAIT_VARS):
+        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+
+
+def set_process_defaults() -> None:
+    """Defaults for a whole process (the CLI calls it first): one BLAS thread (for BLAS
+    libraries loaded later too), idle OpenMP threads asleep; explicit settings win."""
+    _passive_openmp_wait()
+    if blas_threads_explicit():
+        return
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"  # libraries not loaded yet read it
+    if "numpy" in sys.modules:  # and those already loaded (without importing any here)
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:  # pragma: no cover (threadpoolctl is a dependency)
+            return
+        threadpool_limits(limits=1, user_api="blas")
+
+
+@functools.lru_cache(maxsize=1)
+def _controller():
+    """threadpoolctl's view of the loaded BLAS libraries (numpy's and scipy's), or None
+    without threadpoolctl. Made once: scanning the loaded libraries takes milliseconds."""
+    try:
+        import numpy  # noqa: F401  (their BLAS libraries must be loaded to be seen)
+        import scipy.linalg  # noqa: F401
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # pragma: no cover (threadpoolctl is a dependency)
+        return None
+    return ThreadpoolController().select(user_api="blas")
+
+
+class _BlasLimit:
+    """The process-wide one-thread BLAS limit, shared by the threads inside the solver: the
+    first caller in sets it, the last one out restores the libraries' own counts."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.callers = 0
+        self.limiter: Any = None
+
+    @contextmanager
+    def held(self) -> Iterator[None]:
+        if blas_threads_explicit():
+            yield
+            return
+        with self.lock:
+            if self.callers == 0:
+                ctl = _controller()
+                self.limiter = ctl.limit(limits=1) if ctl is not None else None
+            self.callers += 1
+        try:
+            yield
+        finally:
+            with self.lock:
+                self.callers -= 1
+                if self.callers == 0 and self.limiter is not None:
+                    self.limiter.restore_original_limits()
+                    self.limiter = None
+
+
+_BLAS_LIMIT = _BlasLimit()
+
+
+def solver_threads(fn: F) -> F:
+    """Decorator of a solver entry point: its BLAS runs on one thread (unless the user set a
+    BLAS thread count) and numba's idle OpenMP threads sleep (see the module docstring)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        _passive_openmp_wait()
+        with _BLAS_LIMIT.held():
+            return fn(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
+
+
+# On import (aero.cases imports this module): before the process's first numba-parallel
+# kernel loads libgomp, which reads the wait policy only then.
+_passive_openmp_wait()
