@@ -3,19 +3,23 @@ that differs from ``twing`` only in what the aero solver never reads (name, mass
 sensors, bridge wiring, ground contacts, servo dynamics) maps to the same cache file; one that
 differs in what it reads (geometry, sections, propellers, engine curves, CG), or another
 grid, envelope content or solver fingerprint, does not. ``database_path`` only: no builds,
-except one 32-condition coarse build that checks reuse end to end and ``aero info``."""
+except one 32-condition coarse build that checks reuse end to end and ``aero info``, and two
+solves of one condition that show why a CG move is a rebuild."""
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import aero
+from aero.cases import CaseSettings, FlightCondition, solve_condition
 from aero.database import solver_fingerprint
 from tests.aero.test_database import TINY  # the 32-condition envelope of the build tests
 from twing_sim.cli import main
@@ -144,3 +148,22 @@ def test_a_heavier_renamed_copy_loads_the_built_file(cache, tmp_path, capsys):
     assert doc["cache_key"] == aero_cache.cache_key(load_vehicle(copy), "coarse", envelope)
     assert "mass" in doc["rebuild_triggers"]["no rebuild"]
     assert any("CG" in t for t in doc["rebuild_triggers"]["rebuild"])
+
+
+def test_a_cg_move_is_not_a_moment_transfer(twing):
+    """Why the CG is in the key (docs/getting-started.md): moving it by d transfers every
+    non-rotating case's moments exactly (M' = M - d x F), but the rate derivatives change by
+    terms of the translational velocity omega x d that the file does not store. Reference:
+    two solves of the same hover condition (coarse grid), CG moved by (0.03, 0, 0.02) m."""
+    d = np.array([0.03, 0.0, 0.02])
+    moved = dataclasses.replace(twing.aero, cg_m=tuple(np.add(twing.aero.cg_m, d).tolist()))
+    cond, st = FlightCondition(6.096, np.radians(90.0), 0.0, 0.57), CaseSettings(grid="coarse")
+    r0, r1 = solve_condition(twing.aero, cond, st), solve_condition(moved, cond, st)
+    static = [i for i, n in enumerate(r0.case_names) if n not in ("p", "q", "r")]
+    f0, m0 = r0.viscous_force_N[static], r0.viscous_moment_Nm[static]
+    np.testing.assert_array_equal(r1.viscous_force_N[static], f0)
+    np.testing.assert_allclose(r1.viscous_moment_Nm[static], m0 - np.cross(d, f0),
+                               rtol=0, atol=1e-9 * np.abs(m0).max())
+    der0, der1 = r0.derivatives(viscous=True), r1.derivatives(viscous=True)
+    dq0, dq1 = np.asarray(der0["q"]["force_body"]), np.asarray(der1["q"]["force_body"])
+    assert np.abs(dq1 - dq0).max() > 0.1 * np.abs(dq0).max()  # not a transfer: a rebuild
