@@ -15,8 +15,9 @@ regimes with ``mirror_beta`` (when the vehicle is symmetric,
 (temporary name, then ``os.replace``). Nothing in the file depends on the clock, on the
 worker count or on the order in which workers finish: the same inputs give identical data
 (and identical bytes). Each task runs one numba and one BLAS thread in whatever executor
-runs it (``solve_task``, ``aero.threads``); a user's explicit BLAS thread count is kept, and
-multi-threaded BLAS rounds the last bits differently (~1e-13 relative). The worker
+runs it (``solve_task``, ``aero.threads``), so a thread pool in this process writes the same
+bytes as the process pool; a user's explicit BLAS thread count is kept, and multi-threaded
+BLAS rounds the last bits differently (~1e-13 relative). The worker
 processes are spawned, so a script that builds must guard its entry point with
 ``if __name__ == "__main__":`` (as for any spawning multiprocessing code).
 
