@@ -82,7 +82,7 @@ def _real_px4(px4_dir: str, seconds: float, instance: int) -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "bench.parquet"
-        cmd = [sys.executable, "-m", "twing_sim.cli.main", "sitl", "--autopilot", "px4",
+        cmd = [sys.executable, "-m", "twing_sim.cli", "sitl", "--autopilot", "px4",
                "--px4", px4_dir, "--instance", str(instance), "--seed", "1", "--database",
                str(aero_cache.test_database()), "--log", str(log), "--json"]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

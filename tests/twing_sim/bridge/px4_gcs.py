@@ -231,7 +231,7 @@ def start_sitl(px4_dir: str, log_path, *, instance: int = 0, database=None,
     import subprocess  # noqa: PLC0415
     import sys  # noqa: PLC0415
 
-    cmd = [sys.executable, "-m", "twing_sim.cli.main", "sitl", "--autopilot", "px4", "--px4",
+    cmd = [sys.executable, "-m", "twing_sim.cli", "sitl", "--autopilot", "px4", "--px4",
            str(px4_dir), "--instance", str(instance), "--seed", str(seed), "--log",
            str(log_path), "--json", *extra]
     if database is not None:

@@ -166,11 +166,11 @@ def test_an_airframe_id_the_build_uses_is_refused(tmp_path):
 
 
 def test_cli_rejects_a_folder_without_px4_before_starting_anything(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "twing_sim.cli.main", "sitl", "--autopilot", "px4",
+    out = subprocess.run([sys.executable, "-m", "twing_sim.cli", "sitl", "--autopilot", "px4",
                           "--px4", str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
     assert "no bin/px4" in out.stderr and str(tmp_path) in out.stderr
-    out = subprocess.run([sys.executable, "-m", "twing_sim.cli.main", "sitl", "--autopilot",
+    out = subprocess.run([sys.executable, "-m", "twing_sim.cli", "sitl", "--autopilot",
                           "ardupilot", "--px4", str(tmp_path)], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 2 and "--autopilot px4" in out.stderr
@@ -185,7 +185,7 @@ def test_cli_reports_a_px4_that_dies_and_still_writes_the_log(tmp_path):
                         'echo "ERROR [simulator_mavlink] no such airframe"\n'
                         "echo $$ > px4.pid\nexit 1\n")
     log = tmp_path / "flight.parquet"
-    out = subprocess.run([sys.executable, "-m", "twing_sim.cli.main", "sitl", "--autopilot",
+    out = subprocess.run([sys.executable, "-m", "twing_sim.cli", "sitl", "--autopilot",
                           "px4", "--px4", str(install.binary.parents[1]), "--instance",
                           str(INSTANCE),
                           "--database", str(aero_cache.test_database()), "--log", str(log),

@@ -24,7 +24,7 @@ from twing_sim.sim.flight_log import load_log
 def test_sitl_ardupilot_writes_the_log_on_ctrl_c(tmp_path):
     db = aero_cache.test_database()
     log = tmp_path / "flight.parquet"
-    cmd = [sys.executable, "-m", "twing_sim.cli.main", "sitl", "--autopilot", "ardupilot",
+    cmd = [sys.executable, "-m", "twing_sim.cli", "sitl", "--autopilot", "ardupilot",
            "--port", "0", "--database", str(db), "--seed", "3", "--log", str(log), "--json",
            "--rerun", str(tmp_path / "flight.rrd")]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
