@@ -14,7 +14,8 @@ An actuator that no entry names stays idle (throttle 0) or neutral (0 rad). File
 
     [bridge.px4]               # optional; absent: the default table of airframe 13200
     airframe = 13200           # the built-in default table to start from (13200 only)
-    parameters = "px4/twing.toml"  # optional: the PX4 airframe (relative to the vehicle file)
+    parameters = "px4/twing.toml"  # optional: the PX4 airframe (relative to the vehicle file,
+                               # else a shipped one: a copied vehicle file keeps working)
     replace = false            # true: only the [[bridge.px4.output]] entries below
     [[bridge.px4.output]]      # overrides (or adds) the entry of one actuator
     actuator = "elevon_port"   # a propeller or control-surface name of this vehicle
@@ -184,9 +185,23 @@ def read_bridge(t: Table | None, propellers: tuple[str, ...],
     if px4 is not None and px4.has("parameters"):
         name = px4.string("parameters", pattern=r"(?!/)(?!.*\.\.)[^\\]+\.toml",
                           pattern_words="naming a .toml file relative to the vehicle file")
-        airframe = read_px4_airframe(Path(t.file).parent / name, t.error)
+        airframe = read_px4_airframe(px4_airframe_path(Path(t.file).parent, name), t.error)
         check_airframe_outputs(airframe, maps["px4"], propellers, px4)
     return BridgeConfig(**maps, px4_airframe=airframe)
+
+
+def px4_airframe_path(vehicle_dir: Path, name: str) -> Path:
+    """Where ``[bridge.px4] parameters = name`` points: beside the vehicle file if it is
+    there, else the shipped file of that name (``twing_sim/vehicle/data``), so that a copy of
+    a shipped vehicle file elsewhere keeps its airframe; else the (missing) local path, which
+    the reader reports."""
+    local = vehicle_dir / name
+    if local.is_file():
+        return local
+    from importlib import resources
+
+    shipped = Path(str(resources.files("twing_sim.vehicle").joinpath("data", name)))
+    return shipped if shipped.is_file() else local
 
 
 def read_px4_airframe(path: str | Path, error=None) -> Px4Airframe:

@@ -29,12 +29,10 @@ from twing_sim.vehicle.model import load_vehicle
 DATA = Path(__file__).resolve().parents[3] / "twing_sim" / "vehicle" / "data"
 ENVELOPES = Path(__file__).resolve().parents[3] / "twing_sim" / "database" / "envelopes"
 BRIDGE = """
-[bridge.px4]
-airframe = 1041
 [[bridge.px4.output]]
-actuator = "rudder_port"
-channels = [7, 8]
-scale_deg = 20.0
+actuator = "elevon_port"
+channels = [4]
+scale_deg = -20.0
 """
 #: (what, old text, new text): edits of twing.toml that the aero solver never reads.
 SAME_AERO = [
