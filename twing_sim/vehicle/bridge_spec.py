@@ -65,8 +65,8 @@ from pathlib import Path
 from twing_sim.vehicle.validation import Table, load_toml
 
 __all__ = ["AUTOPILOT_CHANNELS", "BridgeConfig", "OutputMap", "OutputMapping", "Px4Airframe",
-           "Px4Parameter", "default_output_map", "read_bridge", "read_px4_airframe",
-           "resolve_output_map"]
+           "Px4Parameter", "default_output_map", "px4_airframe_path", "read_bridge",
+           "read_px4_airframe", "resolve_output_map"]
 
 #: Output channels per autopilot: PX4 HIL_ACTUATOR_CONTROLS.controls, ArduPilot servo PWM.
 AUTOPILOT_CHANNELS = {"px4": 16, "ardupilot": 32}

@@ -151,3 +151,21 @@ def test_bad_px4_airframe_names_file_and_key(tmp_path, edit, match):
     with pytest.raises(VehicleFileError, match=match) as e:
         load_vehicle(path)
     assert "twing.toml" in str(e.value)
+
+
+def test_a_copied_vehicle_file_keeps_its_px4_airframe(tmp_path):
+    """``[bridge.px4] parameters``: the file beside the vehicle file wins; without one, the
+    shipped airframe of that name (a copy of twing.toml elsewhere keeps working)."""
+    copy = tmp_path / "twing.toml"
+    copy.write_text((TWING / "twing.toml").read_text(encoding="utf-8"), encoding="utf-8")
+    shutil.copy(TWING / "twing_blade.csv", tmp_path)
+    shipped = load_vehicle(copy).bridge.px4_airframe
+    assert Path(shipped.source) == TWING / "px4" / "twing.toml"
+    (tmp_path / "px4").mkdir()
+    text = (TWING / "px4" / "twing.toml").read_text(encoding="utf-8")
+    (tmp_path / "px4" / "twing.toml").write_text(
+        text.replace('MPC_THR_HOVER = { value = 0.58', 'MPC_THR_HOVER = { value = 0.6', 1),
+        encoding="utf-8")
+    local = load_vehicle(copy).bridge.px4_airframe
+    assert Path(local.source) == tmp_path / "px4" / "twing.toml"
+    assert local.values()["MPC_THR_HOVER"] == 0.6 != shipped.values()["MPC_THR_HOVER"]
