@@ -25,7 +25,9 @@ from _timing import seconds_per_call
 
 from twing_sim.database.lookup import (
     PARALLEL_MIN_BATCH,
+    AeroLoads,
     AeroTables,
+    LookupInputs,
     flight_condition,
     lookup_kernel_into,
     lookup_kernel_parallel_into,
@@ -36,9 +38,9 @@ D = np.pi / 180.0
 
 
 @nb.njit  # not cached: a disk cache would not see edits of aero_tables' kernels
-def _compiled_loop(tables, V, a, b, t, p, q, r, defl, td, ratio, counter, f, m, rpm, pw, k):
+def _compiled_loop(tables, inputs, out, k):
     for _ in range(k):
-        lookup_kernel_into(tables, V, a, b, t, p, q, r, defl, td, ratio, counter, f, m, rpm, pw)
+        lookup_kernel_into(tables, inputs, out)
 
 
 def _synthetic(folder: Path) -> Path:
@@ -81,25 +83,26 @@ def main() -> int:
     for n in (1, 10_000):
         vel, om, th, de = _inputs(tab, n)
         V, a, b = flight_condition(vel)
-        args_k = (V, a, b, th.mean(1), *np.ascontiguousarray(om.T), de, th[:, -1] - th[:, 0],
-                  np.ones(n), np.zeros(n, np.int64))
-        outs = (np.empty((n, 3)), np.empty((n, 3)), np.empty(th.shape), np.empty(th.shape))
-        _compiled_loop(tables, *args_k, *outs, 1)
+        inputs = LookupInputs(V, a, b, th.mean(1), *np.ascontiguousarray(om.T),
+                              th[:, -1] - th[:, 0], np.ones(n), de)
+        out = AeroLoads(np.empty((n, 3)), np.empty((n, 3)), np.empty(th.shape),
+                        np.empty(th.shape), np.zeros(n, np.int64))
+        _compiled_loop(tables, inputs, out, 1)
 
         def api(k, vel=vel, om=om, th=th, de=de):
             for _ in range(k):
                 tab.forces(vel, om, th, de)
 
-        def kernel_py(k, args_k=args_k, outs=outs):
+        def kernel_py(k, inputs=inputs, out=out):
             for _ in range(k):
-                lookup_kernel_into(tables, *args_k, *outs)
+                lookup_kernel_into(tables, inputs, out)
 
-        def kernel_par(k, args_k=args_k, outs=outs):
+        def kernel_par(k, inputs=inputs, out=out):
             for _ in range(k):
-                lookup_kernel_parallel_into(tables, *args_k, *outs)
+                lookup_kernel_parallel_into(tables, inputs, out)
 
-        def kernel_jit(k, args_k=args_k, outs=outs):
-            _compiled_loop(tables, *args_k, *outs, k)
+        def kernel_jit(k, inputs=inputs, out=out):
+            _compiled_loop(tables, inputs, out, k)
 
         cases = [("python_api", "Python API (forces)", api),
                  ("kernel_from_python", "kernel from Python", kernel_py),

@@ -45,10 +45,12 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from twing_sim.database.record_box import RecordBox
 from twing_sim.database.simd import WIDTH, weighted_rows8
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "RATE_CASES", "AeroLoads", "AeroTables",
-           "flight_condition", "lookup_kernel", "lookup_kernel_into",
+           "BodyAirInputs", "LookupInputs", "LookupPoint", "LookupScratch", "LookupTables",
+           "TableGrid", "flight_condition", "lookup_kernel", "lookup_kernel_into",
            "lookup_kernel_parallel_into", "velocity_from_flight_condition"]
 
 FORMAT = "twing-sim-aero-db"
@@ -124,14 +126,93 @@ def _locate(x, axis):
     return lo, hi, (x - axis[lo]) / (axis[hi] - axis[lo]), False
 
 
+class TableGrid(NamedTuple):
+    """One regime's (V, alpha, beta, throttle) axes (m/s, rad, rad, 1) and the merged row of
+    its first node."""
+
+    V: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+    throttle: np.ndarray
+    first_row: int
+
+
+class LookupTables(NamedTuple):
+    """The database as the compiled lookup takes it (``AeroTables.kernel_tables``): both
+    regimes' grids, the packed node rows (low, then high; layout at ``_C_PROP``), the
+    deflection axis (rad), the propeller count and the throttle mixing weights (mean
+    throttle = sum w_mean throttle, throttle_diff = sum w_diff throttle)."""
+
+    low: TableGrid
+    high: TableGrid
+    rows: np.ndarray
+    deflection_rad: np.ndarray
+    n_prop: int
+    throttle_mean_weights: np.ndarray
+    throttle_diff_weights: np.ndarray
+
+
+class LookupPoint(NamedTuple):
+    """One vehicle's lookup coordinates: V (m/s), alpha, beta (rad), mean throttle, body
+    rates p, q, r (rad/s), throttle_diff, density ratio rho / rho0."""
+
+    V: float
+    alpha: float
+    beta: float
+    throttle: float
+    p: float
+    q: float
+    r: float
+    throttle_diff: float
+    density_ratio: float
+
+
+class LookupInputs(NamedTuple):
+    """Batched lookup coordinates: the ``LookupPoint`` fields as (N,) arrays, and the
+    deflections (N, n_controls) rad in the file's control order."""
+
+    V: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+    throttle: np.ndarray
+    p: np.ndarray
+    q: np.ndarray
+    r: np.ndarray
+    throttle_diff: np.ndarray
+    density_ratio: np.ndarray
+    deflection_rad: np.ndarray
+
+
+class LookupScratch(NamedTuple):
+    """``_lookup_one``'s scratch (``lookup_scratch``): the 16 cell corners (merged rows) and
+    their weights, the 6 loads then the channel sums (``_accumulate``)."""
+
+    nodes: np.ndarray
+    weights: np.ndarray
+    sums: np.ndarray
+
+
+class BodyAirInputs(NamedTuple):
+    """``AeroTables.forces``' inputs: body air velocity (N, 3), rates (N, 3), throttle per
+    engine (N, n_prop), deflections (N, n_controls), density ratio (1,) or (N,)."""
+
+    velocity_body_mps: np.ndarray
+    omega_body_radps: np.ndarray
+    throttle: np.ndarray
+    deflection_rad: np.ndarray
+    density_ratio: np.ndarray
+
+
 @nb.njit(cache=True)
-def _plane_corners(aax, bax, tax, iv, scale, al, be, th, first_row, nodes, weights, k0):
-    """Fill nodes[k0:k0+8], weights[k0:k0+8]: the (alpha, beta, throttle) cell's corners on
-    speed node ``iv`` of a table whose rows start at ``first_row`` of the merged rows, each
-    weight times ``scale``; True if alpha, beta or throttle was clamped."""
-    ia0, ia1, fa, c1 = _locate(al, aax)
-    ib0, ib1, fb, c2 = _locate(be, bax)
-    it0, it1, ft, c3 = _locate(th, tax)
+def _plane_corners(grid, iv, scale, pt, scr, k0):
+    """Fill scr.nodes[k0:k0+8], scr.weights[k0:k0+8]: the (alpha, beta, throttle) cell's
+    corners of ``pt`` on speed node ``iv`` of the regime ``grid``, each weight times
+    ``scale``; True if alpha, beta or throttle was clamped."""
+    aax, bax, tax = grid.alpha, grid.beta, grid.throttle
+    nodes, weights, first_row = scr.nodes, scr.weights, grid.first_row
+    ia0, ia1, fa, c1 = _locate(pt.alpha, aax)
+    ib0, ib1, fb, c2 = _locate(pt.beta, bax)
+    it0, it1, ft, c3 = _locate(pt.throttle, tax)
     na, nb_, nt = aax.shape[0], bax.shape[0], tax.shape[0]
     k = k0
     for ja in range(2):
@@ -146,19 +227,20 @@ def _plane_corners(aax, bax, tax, iv, scale, al, be, th, first_row, nodes, weigh
 
 
 @nb.njit(cache=True)
-def _corners(vax, aax, bax, tax, V, al, be, th, first_row, nodes, weights):
-    """Fill nodes[0:16], weights[0:16] (the 4-D cell's corners in a table whose rows start at
-    ``first_row``); True if any axis was clamped."""
-    iv0, iv1, fv, c0 = _locate(V, vax)
-    c1 = _plane_corners(aax, bax, tax, iv0, 1.0 - fv, al, be, th, first_row, nodes, weights, 0)
-    _plane_corners(aax, bax, tax, iv1, fv, al, be, th, first_row, nodes, weights, 8)
+def _corners(grid, pt, scr):
+    """Fill scr.nodes[0:16], scr.weights[0:16] (the 4-D cell's corners of ``pt`` in the
+    regime ``grid``); True if any axis was clamped."""
+    iv0, iv1, fv, c0 = _locate(pt.V, grid.V)
+    c1 = _plane_corners(grid, iv0, 1.0 - fv, pt, scr, 0)
+    _plane_corners(grid, iv1, fv, pt, scr, 8)
     return c0 or c1
 
 
 @nb.njit(cache=True)
 def lookup_scratch(n_prop):
-    """Scratch for ``_lookup_one``'s ``out``: the 6 loads, then the channel accumulators."""
-    return np.empty(6 + max(_round_up8(_C_PROP + 2 * n_prop), 2 * WIDTH))
+    """A ``LookupScratch`` for ``n_prop`` propellers."""
+    return LookupScratch(np.empty(16, np.uint64), np.empty(16),
+                         np.empty(6 + max(_round_up8(_C_PROP + 2 * n_prop), 2 * WIDTH)))
 
 
 @nb.njit(cache=True)
@@ -167,16 +249,20 @@ def _round_up8(n):
 
 
 @nb.njit(cache=True)
-def _accumulate(data, nodes, w, p, q, r, defl, tdiff, defl_axis, n_prop, out, rpm, power):
-    """Loads at the 16 corners ``nodes`` (rows of ``data``) weighted by ``w``: out[0:6] force
-    and moment, rpm/power (n_prop,); not density-scaled. True if a deflection was clamped.
+def _accumulate(tables, scr, pt, defl, rpm, power):
+    """Loads at the 16 corners ``scr.nodes`` weighted by ``scr.weights``: scr.sums[0:6] force
+    and moment, rpm/power (n_prop,); not density-scaled; ``defl`` (n_controls,) rad. True if
+    a deflection was clamped.
 
-    ``out`` is a ``lookup_scratch``: out[6:] holds the channel sums
-    sum_k w_k row_k[c] over the 16 corners, 8 channels at a time (``simd.weighted_rows8``):
-    the base, rate and propeller channels once, then per control the 12 channels of its two
-    bracketing deflections; the rates, throttle_diff and deflection fractions weight those
-    sums afterwards, once instead of at every corner (the same multilinear value).
+    scr.sums[6:] holds the channel sums sum_k w_k row_k[c] over the 16 corners, 8 channels at
+    a time (``simd.weighted_rows8``): the base, rate and propeller channels once, then per
+    control the 12 channels of its two bracketing deflections; the rates, throttle_diff and
+    deflection fractions weight those sums afterwards, once instead of at every corner (the
+    same multilinear value).
     """
+    data, nodes, w, out = tables.rows, scr.nodes, scr.weights, scr.sums
+    defl_axis, n_prop = tables.deflection_rad, tables.n_prop
+    p, q, r, tdiff = pt.p, pt.q, pt.r, pt.throttle_diff
     clamped = False
     nd = defl_axis.shape[0]
     c_ctrl = _C_PROP + 2 * n_prop
@@ -210,11 +296,11 @@ def _accumulate(data, nodes, w, p, q, r, defl, tdiff, defl_axis, n_prop, out, rp
 
 
 @nb.njit(cache=True)
-def _lookup_one(tables, i, V, al, be, th, p, q, r, defl, tdiff, ratio, force, moment, rpm,
-                power, nodes, w, out):
-    """One vehicle (row i of the batch arrays); True if any axis was clamped.
+def _lookup_one(tables, i, pt, defl, out, scr):
+    """Loads of one vehicle at ``pt`` (a ``LookupPoint``) with deflections ``defl[i]`` into
+    row i of ``out`` (an ``AeroLoads``; its counter is not touched); True if any axis was
+    clamped. ``scr`` a ``LookupScratch``.
 
-    nodes (16,) uint64, w (16,) float64 and out (a ``lookup_scratch``) are scratch arrays.
     In the high table's first speed cell (V_top, V_high[1]) the difference between the two
     tables on the shared plane V_top is blended out linearly: value = high(V) + (1 - s)
     (low(V_top) - high(V_top)), s = (V - V_top) / (V_high[1] - V_top), which is
@@ -223,84 +309,83 @@ def _lookup_one(tables, i, V, al, be, th, p, q, r, defl, tdiff, ratio, force, mo
     lookup is continuous across the regime plane for every alpha, beta and throttle, even
     where the two grids have different nodes on it.
     """
-    rows, first_high, defl_axis, n_prop = tables[4], tables[9], tables[10], tables[11]
-    vl, vh = tables[0], tables[5]
+    low, high, n_prop = tables.low, tables.high, tables.n_prop
+    force, moment, rpm, power = out.force_body_N, out.moment_body_Nm, out.rpm, out.power_W
+    V, ratio = pt.V, pt.density_ratio
+    vl, vh = low.V, high.V
     v_top = vl[vl.shape[0] - 1]
     if V <= v_top or V != V:
-        clamped = _corners(vl, tables[1], tables[2], tables[3], V, al, be, th, 0, nodes, w)
+        clamped = _corners(low, pt, scr)
     elif vh.shape[0] > 1 and V < vh[1]:
         s = (V - v_top) / (vh[1] - v_top)
-        _plane_corners(tables[1], tables[2], tables[3], vl.shape[0] - 1, 1.0 - s, al, be, th,
-                       0, nodes, w, 0)
-        clamped = _plane_corners(tables[6], tables[7], tables[8], 1, s, al, be, th,
-                                 first_high, nodes, w, 8)
+        _plane_corners(low, vl.shape[0] - 1, 1.0 - s, pt, scr, 0)
+        clamped = _plane_corners(high, 1, s, pt, scr, 8)
     else:
-        clamped = _corners(vh, tables[6], tables[7], tables[8], V, al, be, th, first_high,
-                           nodes, w)
-    clamped |= _accumulate(rows, nodes, w, p, q, r, defl[i], tdiff, defl_axis, n_prop, out,
-                           rpm[i], power[i])
-    force[i, 0], force[i, 1], force[i, 2] = ratio * out[0], ratio * out[1], ratio * out[2]
-    moment[i, 0], moment[i, 1], moment[i, 2] = ratio * out[3], ratio * out[4], ratio * out[5]
+        clamped = _corners(high, pt, scr)
+    clamped |= _accumulate(tables, scr, pt, defl[i], rpm[i], power[i])
+    sums = scr.sums
+    force[i, 0], force[i, 1], force[i, 2] = ratio * sums[0], ratio * sums[1], ratio * sums[2]
+    moment[i, 0], moment[i, 1], moment[i, 2] = ratio * sums[3], ratio * sums[4], ratio * sums[5]
     for j in range(n_prop):
         power[i, j] *= ratio
     return clamped
 
 
 @nb.njit(cache=True)
-def _lookup_range(tables, V, alpha, beta, throttle, p, q, r, deflection, throttle_diff,
-                  density_ratio, out_of_table, force, moment, rpm, power, start, stop):
-    iscr, fscr, out = np.empty(16, np.uint64), np.empty(16), lookup_scratch(tables[11])
-    for i in range(start, stop):
-        if _lookup_one(tables, i, V[i], alpha[i], beta[i], throttle[i], p[i], q[i], r[i],
-                       deflection, throttle_diff[i], density_ratio[i], force, moment, rpm,
-                       power, iscr, fscr, out):
-            out_of_table[i] += 1
+def _point(inputs, i):
+    """The ``LookupPoint`` of row i of ``inputs`` (a ``LookupInputs``)."""
+    return LookupPoint(inputs.V[i], inputs.alpha[i], inputs.beta[i], inputs.throttle[i],
+                       inputs.p[i], inputs.q[i], inputs.r[i], inputs.throttle_diff[i],
+                       inputs.density_ratio[i])
 
 
 @nb.njit(cache=True)
-def lookup_kernel_into(tables, V, alpha, beta, throttle, p, q, r, deflection, throttle_diff,
-                       density_ratio, out_of_table, force, moment, rpm, power):
+def _lookup_range(tables, inputs, out, start, stop):
+    scr = lookup_scratch(tables.n_prop)
+    for i in range(start, stop):
+        if _lookup_one(tables, i, _point(inputs, i), inputs.deflection_rad, out, scr):
+            out.out_of_table[i] += 1
+
+
+@nb.njit(cache=True)
+def lookup_kernel_into(tables, inputs, out):
     """Compiled batched lookup writing into preallocated outputs (one thread).
 
-    tables: ``AeroTables.kernel_tables``. V, alpha, beta (rad), throttle (mean over the
-    propellers), p, q, r (rad/s), throttle_diff (starboard - port), density_ratio: (N,);
-    deflection: (N, n_controls) rad in the file's control order. out_of_table (N,) int64 is
-    incremented where any axis was clamped. force, moment (N, 3); rpm, power (N, n_prop).
+    tables: ``AeroTables.kernel_tables``; inputs: a ``LookupInputs`` of N vehicles; out: an
+    ``AeroLoads`` (force, moment (N, 3); rpm, power (N, n_prop); out_of_table (N,) int64,
+    incremented where any axis was clamped).
     """
-    _lookup_range(tables, V, alpha, beta, throttle, p, q, r, deflection, throttle_diff,
-                  density_ratio, out_of_table, force, moment, rpm, power, 0, V.shape[0])
+    _lookup_range(tables, inputs, out, 0, inputs.V.shape[0])
 
 
 @nb.njit(cache=True, parallel=True)
-def lookup_kernel_parallel_into(tables, V, alpha, beta, throttle, p, q, r, deflection,
-                                throttle_diff, density_ratio, out_of_table, force, moment, rpm,
-                                power):
+def lookup_kernel_parallel_into(tables, inputs, out):
     """As ``lookup_kernel_into`` on all numba threads (same results, bit for bit); for large
     batches called from Python or serial compiled code (not from inside another prange)."""
-    n = V.shape[0]
+    n = inputs.V.shape[0]
     chunks = min(n, _CHUNKS)
+    box = RecordBox(tables)  # the nested record passes into the parallel loop boxed
     for c in nb.prange(chunks):
-        _lookup_range(tables, V, alpha, beta, throttle, p, q, r, deflection, throttle_diff,
-                      density_ratio, out_of_table, force, moment, rpm, power, c * n // chunks,
-                      (c + 1) * n // chunks)
+        _lookup_range(box.value, inputs, out, c * n // chunks, (c + 1) * n // chunks)
 
 
 @nb.njit(cache=True)
-def lookup_kernel(tables, V, alpha, beta, throttle, p, q, r, deflection, throttle_diff,
-                  density_ratio, out_of_table):
-    """As ``lookup_kernel_into``; returns new (force (N,3), moment (N,3), rpm, power)."""
-    n = V.shape[0]
-    force, moment = np.empty((n, 3)), np.empty((n, 3))
-    rpm, power = np.empty((n, tables[11])), np.empty((n, tables[11]))
-    lookup_kernel_into(tables, V, alpha, beta, throttle, p, q, r, deflection, throttle_diff,
-                       density_ratio, out_of_table, force, moment, rpm, power)
-    return force, moment, rpm, power
+def lookup_kernel(tables, inputs, out_of_table):
+    """As ``lookup_kernel_into`` into new arrays; returns (force (N, 3), moment (N, 3), rpm,
+    power) and increments ``out_of_table`` (N,) int64."""
+    n = inputs.V.shape[0]
+    out = AeroLoads(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, tables.n_prop)),
+                    np.empty((n, tables.n_prop)), out_of_table)
+    lookup_kernel_into(tables, inputs, out)
+    return out.force_body_N, out.moment_body_Nm, out.rpm, out.power_W
 
 
 @nb.njit(cache=True)
-def _forces_range(tables, vel, omega, throttle, defl, ratio, w_mean, w_diff, counter, force,
-                  moment, rpm, power, start, stop):
-    nodes, w, out = np.empty(16, np.uint64), np.empty(16), lookup_scratch(tables[11])
+def _forces_range(tables, body, out, start, stop):
+    vel, omega, throttle, ratio = body.velocity_body_mps, body.omega_body_radps, \
+        body.throttle, body.density_ratio
+    w_mean, w_diff = tables.throttle_mean_weights, tables.throttle_diff_weights
+    scr = lookup_scratch(tables.n_prop)
     for i in range(start, stop):
         V, al, be = _flight_condition_one(vel[i, 0], vel[i, 1], vel[i, 2])
         th = td = 0.0
@@ -308,19 +393,19 @@ def _forces_range(tables, vel, omega, throttle, defl, ratio, w_mean, w_diff, cou
             th += w_mean[j] * throttle[i, j]
             td += w_diff[j] * throttle[i, j]
         rho = ratio[0] if ratio.shape[0] == 1 else ratio[i]
-        if _lookup_one(tables, i, V, al, be, th, omega[i, 0], omega[i, 1], omega[i, 2], defl,
-                       td, rho, force, moment, rpm, power, nodes, w, out):
-            counter[i] += 1
+        pt = LookupPoint(V, al, be, th, omega[i, 0], omega[i, 1], omega[i, 2], td, rho)
+        if _lookup_one(tables, i, pt, body.deflection_rad, out, scr):
+            out.out_of_table[i] += 1
 
 
 @nb.njit(cache=True, parallel=True)
-def _forces_parallel(tables, vel, omega, throttle, defl, ratio, w_mean, w_diff, counter, force,
-                     moment, rpm, power, start, stop):
+def _forces_parallel(tables, body, out, start, stop):
     n = stop - start
     chunks = min(n, _CHUNKS)
+    box = RecordBox(tables)
     for c in nb.prange(chunks):
-        _forces_range(tables, vel, omega, throttle, defl, ratio, w_mean, w_diff, counter, force,
-                      moment, rpm, power, start + c * n // chunks, start + (c + 1) * n // chunks)
+        _forces_range(box.value, body, out, start + c * n // chunks,
+                      start + (c + 1) * n // chunks)
 
 
 def flight_condition(velocity_body_mps):
@@ -365,9 +450,8 @@ class AeroTables:
     ``axes[regime]`` holds the (V, alpha, beta, throttle) axes (m/s, rad, rad, 1);
     ``data[regime]`` the packed node array (n_nodes, n_channels + padding) described at
     ``_C_PROP`` (both regimes are views of one array: low rows, then high rows);
-    ``kernel_tables`` is the tuple the kernels take:
-    (V_lo, a_lo, b_lo, t_lo, rows, V_hi, a_hi, b_hi, t_hi, first_high_row, deflection,
-    n_prop), rows = the low rows, then the high ones.
+    ``kernel_tables`` is the ``LookupTables`` record the kernels take (rows = the low rows,
+    then the high ones).
     """
 
     controls: tuple[str, ...]
@@ -378,9 +462,7 @@ class AeroTables:
     data: Mapping[str, np.ndarray]
     density_kgpm3: float
     attrs: Mapping[str, object]
-    kernel_tables: tuple
-    _w_mean: np.ndarray
-    _w_diff: np.ndarray
+    kernel_tables: LookupTables
 
     @property
     def V_top_low_mps(self) -> float:
@@ -461,11 +543,12 @@ class AeroTables:
         rows = _padded_rows([data["low"], data["high"]])  # the kernels read this one array
         first_high = data["low"].shape[0]
         data = {"low": rows[:first_high], "high": rows[first_high:]}
-        tables = (*axes["low"], rows, *axes["high"], first_high, defl, len(props))
+        tables = LookupTables(TableGrid(*axes["low"], 0), TableGrid(*axes["high"], first_high),
+                              rows, defl, len(props), _ro(w_mean), _ro(w_diff))
         attrs = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in at.items()}
         mp = types.MappingProxyType
         return cls(controls, props, _ro(prop_y), defl, mp(axes), mp(data), rho0, mp(attrs),
-                   tables, _ro(w_mean), _ro(w_diff))
+                   tables)
 
     @staticmethod
     def _pack(ds, reg, check):
@@ -517,11 +600,12 @@ class AeroTables:
         elif out_of_table.shape != (n,) or out_of_table.dtype != np.int64:
             raise ValueError(f"out_of_table must be an ({n},) int64 array")
         n_prop = len(self.propellers)
-        out = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, n_prop)), np.empty((n, n_prop))
+        out = AeroLoads(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, n_prop)),
+                        np.empty((n, n_prop)), out_of_table)
         kernel = _forces_parallel if n >= PARALLEL_MIN_BATCH else _forces_range
-        kernel(self.kernel_tables, vel, om, th, de, ratio / self.density_kgpm3, self._w_mean,
-               self._w_diff, out_of_table, *out, 0, n)
-        return AeroLoads(*out, out_of_table)
+        kernel(self.kernel_tables, BodyAirInputs(vel, om, th, de, ratio / self.density_kgpm3),
+               out, 0, n)
+        return out
 
 
 def _arg(x, n, k, name):

@@ -24,18 +24,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 __all__ = [
-    "FAULT_FLOATING", "FAULT_NONE", "FAULT_STUCK", "ActuatorParams", "actuator_step",
+    "FAULT_FLOATING", "FAULT_NONE", "FAULT_STUCK", "ActuatorKernel", "ActuatorParams",
+    "actuator_step",
     "servo_step",
 ]
 
 FAULT_NONE = 0
 FAULT_STUCK = 1
 FAULT_FLOATING = 2
+
+
+class ActuatorKernel(NamedTuple):
+    """``ActuatorParams`` as ``actuator_step`` takes it (``ActuatorParams.kernel_args``), one
+    entry per surface."""
+
+    pole_radps: np.ndarray
+    rate_limit_radps: np.ndarray
+    min_rad: np.ndarray
+    max_rad: np.ndarray
 
 
 def _frozen(a) -> np.ndarray:
@@ -85,19 +97,19 @@ class ActuatorParams:
     def n_surfaces(self) -> int:
         return len(self.names)
 
-    def kernel_args(self) -> tuple:
-        """``(pole_radps, rate_limit_radps, min_rad, max_rad)``: the ``params`` tuple of
-        ``actuator_step``."""
+    def kernel_args(self) -> ActuatorKernel:
+        """The ``params`` record of ``actuator_step``."""
         pole = self.pole_radps
         pole.flags.writeable = False
-        return (pole, self.rate_limit_radps, self.min_rad, self.max_rad)
+        return ActuatorKernel(pole, self.rate_limit_radps, self.min_rad, self.max_rad)
 
 
 @nb.njit(cache=True)
 def actuator_step(deflection, command, dt, fault, params, out):
     """Deflections (N, n_surf) rad after ``dt`` s toward ``command`` (N, n_surf) rad, with
     per-vehicle, per-surface ``fault`` codes (N, n_surf) int; ``out`` may be ``deflection``."""
-    pole, rate, lo, hi = params
+    pole, rate, lo, hi = params.pole_radps, params.rate_limit_radps, params.min_rad, \
+        params.max_rad
     n_surf = deflection.shape[1]
     decay = np.empty(n_surf)
     for s in range(n_surf):

@@ -44,7 +44,7 @@ P_TROPOPAUSE_PA = P0_PA * (T_TROPOPAUSE_K / T0_K) ** _EXPONENT
 
 
 class Isa(NamedTuple):
-    """ISA state (arrays of the altitude's shape)."""
+    """ISA state (arrays of the altitude's shape; scalars from the compiled ``isa_point``)."""
 
     temperature_K: np.ndarray
     pressure_Pa: np.ndarray
@@ -77,8 +77,9 @@ def geopotential_altitude_point(h_geometric_m: float) -> float:
 
 
 @numba.njit(cache=True)
-def isa_point(h_geopotential_m: float) -> tuple[float, float, float, float]:
-    """(T K, p Pa, rho kg/m^3, a m/s) at a geopotential altitude, clamped to -5..20 km."""
+def isa_point(h_geopotential_m: float) -> Isa:
+    """``Isa`` of scalars (T K, p Pa, rho kg/m^3, a m/s) at a geopotential altitude, clamped
+    to -5..20 km."""
     h = min(max(h_geopotential_m, H_MIN_M), H_MAX_M)
     if h <= H_TROPOPAUSE_M:
         t = T0_K - LAPSE_KPM * h
@@ -87,7 +88,7 @@ def isa_point(h_geopotential_m: float) -> tuple[float, float, float, float]:
         t = T_TROPOPAUSE_K
         p = P_TROPOPAUSE_PA * math.exp(-G0_MPS2 * (h - H_TROPOPAUSE_M)
                                        / (R_AIR_JPKGK * T_TROPOPAUSE_K))
-    return t, p, p / (R_AIR_JPKGK * t), math.sqrt(GAMMA_AIR * R_AIR_JPKGK * t)
+    return Isa(t, p, p / (R_AIR_JPKGK * t), math.sqrt(GAMMA_AIR * R_AIR_JPKGK * t))
 
 
 @numba.njit(cache=True)

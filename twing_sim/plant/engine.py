@@ -36,12 +36,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 __all__ = [
-    "DEFAULT_THROTTLE_TIME_CONSTANT_S", "ENGINE_ROTATING_INERTIA_KGM2", "EngineParams",
+    "DEFAULT_THROTTLE_TIME_CONSTANT_S", "ENGINE_ROTATING_INERTIA_KGM2", "EngineKernel",
+    "EngineParams",
     "PROP_MASS_PER_D3_KGPM3", "estimate_rotor_inertia_kgm2", "power_available",
     "rotor_momentum", "rotor_momentum_body", "rotor_spinup_moment", "rotor_spinup_moment_body",
     "shaft_power_W", "throttle_lag", "throttle_lag_step",
@@ -77,6 +79,18 @@ def estimate_rotor_inertia_kgm2(propeller, engine_rotating_inertia_kgm2: float =
     blade_mass = PROP_MASS_PER_D3_KGPM3 * propeller.diameter_m ** 3 / 2.0
     blade = blade_mass * (radius * radius + radius * hub + hub * hub) / 3.0
     return float(propeller.blades * blade + engine_rotating_inertia_kgm2)
+
+
+class EngineKernel(NamedTuple):
+    """``EngineParams`` as the compiled kernels take it (``EngineParams.kernel_args``); rows
+    per propeller, fields as in ``EngineParams``."""
+
+    time_constant_s: np.ndarray
+    rpm_table: np.ndarray
+    power_full_W: np.ndarray
+    power_idle_W: np.ndarray
+    n_points: np.ndarray
+    rotor_momentum_per_radps: np.ndarray
 
 
 def _frozen(a, dtype=np.float64) -> np.ndarray:
@@ -173,11 +187,10 @@ class EngineParams:
                                rotor_axis_body=np.array([p.axis for p in props]).reshape(-1, 3),
                                rotor_sign=[p.rotation.sign for p in props])
 
-    def kernel_args(self) -> tuple:
-        """``(time_constant_s, rpm_table, power_full_W, power_idle_W, n_points)``: the
-        ``params`` tuple of ``throttle_lag_step`` and ``shaft_power_W``."""
-        return (self.time_constant_s, self.rpm_table, self.power_full_W, self.power_idle_W,
-                self.n_points)
+    def kernel_args(self) -> EngineKernel:
+        """The ``params`` record of ``throttle_lag_step`` and ``shaft_power_W``."""
+        return EngineKernel(self.time_constant_s, self.rpm_table, self.power_full_W,
+                            self.power_idle_W, self.n_points, self.rotor_momentum_per_radps)
 
     @property
     def n_engines(self) -> int:
@@ -194,7 +207,7 @@ def _clip01(x):
 def throttle_lag_step(throttle, command, dt, params, out):
     """Effective throttle (N, n_prop) after ``dt`` s toward ``command`` (N, n_prop, clipped
     0..1), exact first-order discretisation; ``out`` may be ``throttle``."""
-    tau = params[0]
+    tau = params.time_constant_s
     n_prop = throttle.shape[1]
     decay = np.empty(n_prop)
     for p in range(n_prop):
@@ -228,7 +241,8 @@ def _interp_held(x, xp, fp, n):
 @nb.njit(cache=True)
 def shaft_power_W(rpm, throttle, params, out):
     """Shaft power available (N, n_prop) W at rpm (N, n_prop) and effective throttle."""
-    _, rpm_t, full_t, idle_t, n_pts = params
+    rpm_t, full_t, idle_t, n_pts = params.rpm_table, params.power_full_W, \
+        params.power_idle_W, params.n_points
     for i in range(rpm.shape[0]):
         for p in range(rpm.shape[1]):
             r = rpm[i, p]

@@ -35,8 +35,10 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-__all__ = ["ContactForces", "GroundParams", "contact_row", "ground_contact",
-           "ground_contact_kernel", "rotation_body_to_ned"]
+from twing_sim.plant.quaternion import rotation_entries
+
+__all__ = ["BodyMotion", "ContactForces", "GroundKernel", "GroundParams", "contact_row",
+           "ground_contact", "ground_contact_kernel", "rotation_body_to_ned"]
 
 
 class ContactForces(NamedTuple):
@@ -45,6 +47,34 @@ class ContactForces(NamedTuple):
     force_body_N: np.ndarray
     moment_body_Nm: np.ndarray
     foot_force_ned_N: np.ndarray
+
+
+class GroundKernel(NamedTuple):
+    """``GroundParams`` as the compiled kernels take it (``GroundParams.kernel_args``)."""
+
+    foot_position_body_m: np.ndarray  # (F, 3) from the CG
+    stiffness_Npm: np.ndarray  # (F,)
+    damping_Nspm: np.ndarray  # (F,)
+    friction_coefficient: np.ndarray  # (F,)
+    ground_z_ned_m: float
+    slip_speed_mps: float
+
+
+class BodyMotion(NamedTuple):
+    """What the contact of one vehicle depends on, as scalars: CG NED z (m), NED velocity
+    (m/s), quaternion body to NED (wxyz), body rates (rad/s)."""
+
+    z_ned_m: float
+    vn: float
+    ve: float
+    vd: float
+    qw: float
+    qx: float
+    qy: float
+    qz: float
+    p: float
+    q: float
+    r: float
 
 
 @dataclass(frozen=True)
@@ -77,6 +107,12 @@ class GroundParams:
     @property
     def n_feet(self) -> int:
         return self.foot_position_body_m.shape[0]
+
+    def kernel_args(self) -> GroundKernel:
+        """The ``ground`` record of ``ground_contact_kernel`` and ``contact_row``."""
+        return GroundKernel(self.foot_position_body_m, self.stiffness_Npm, self.damping_Nspm,
+                            self.friction_coefficient, float(self.ground_z_ned_m),
+                            float(self.slip_speed_mps))
 
     def rk4_stable_step_s(self, mass_kg: float, inertia_kgm2: np.ndarray,
                           gravity_mps2: float) -> float:
@@ -113,42 +149,35 @@ def rotation_body_to_ned(q: np.ndarray, r: np.ndarray) -> None:
 @numba.njit(cache=True)
 def _rotation(qw: float, qx: float, qy: float, qz: float, r: np.ndarray) -> None:
     n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    w, x, y, z = qw / n, qx / n, qy / n, qz / n
-    r[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    r[0, 1] = 2.0 * (x * y - w * z)
-    r[0, 2] = 2.0 * (x * z + w * y)
-    r[1, 0] = 2.0 * (x * y + w * z)
-    r[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    r[1, 2] = 2.0 * (y * z - w * x)
-    r[2, 0] = 2.0 * (x * z - w * y)
-    r[2, 1] = 2.0 * (y * z + w * x)
-    r[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    r[0, 0], r[0, 1], r[0, 2], r[1, 0], r[1, 1], r[1, 2], r[2, 0], r[2, 1], r[2, 2] = \
+        rotation_entries(qw / n, qx / n, qy / n, qz / n)
 
 
 @numba.njit(cache=True)
 def ground_contact_kernel(pos: np.ndarray, vel: np.ndarray, quat: np.ndarray,
-                          omega: np.ndarray, feet: np.ndarray, k: np.ndarray, c: np.ndarray,
-                          mu: np.ndarray, ground_z: float, v_slip: float,
-                          force_body: np.ndarray, moment_body: np.ndarray,
-                          foot_force_ned: np.ndarray) -> None:
+                          omega: np.ndarray, ground: GroundKernel, out: ContactForces) -> None:
     """Contact of N vehicles (CG position / velocity (N, 3) NED, quaternion (N, 4), body rates
-    (N, 3)) on F feet; writes force_body, moment_body (N, 3) and foot_force_ned (N, F, 3)."""
+    (N, 3)) on the feet of ``ground``; writes ``out`` ((N, 3), (N, 3), (N, F, 3))."""
     r = np.empty((3, 3))
     for i in range(pos.shape[0]):
-        contact_row(pos[i, 2], vel[i, 0], vel[i, 1], vel[i, 2], quat[i, 0], quat[i, 1],
-                    quat[i, 2], quat[i, 3], omega[i, 0], omega[i, 1], omega[i, 2], feet, k, c,
-                    mu, ground_z, v_slip, r, i, force_body, moment_body, foot_force_ned)
+        body = BodyMotion(pos[i, 2], vel[i, 0], vel[i, 1], vel[i, 2], quat[i, 0], quat[i, 1],
+                          quat[i, 2], quat[i, 3], omega[i, 0], omega[i, 1], omega[i, 2])
+        contact_row(body, ground, r, i, out)
 
 
 @numba.njit(cache=True)
-def contact_row(pz_cg: float, vn: float, ve: float, vd: float, qw: float, qx: float,
-                qy: float, qz: float, wp: float, wq: float, wr: float, feet: np.ndarray,
-                k: np.ndarray, c: np.ndarray, mu: np.ndarray, ground_z: float, v_slip: float,
-                r: np.ndarray, i: int, force_body: np.ndarray, moment_body: np.ndarray,
-                foot_force_ned: np.ndarray) -> None:
-    """``ground_contact_kernel`` for one vehicle given as scalars (CG NED z, NED velocity,
-    quaternion, body rates), writing row i of the outputs; ``r`` (3, 3) is scratch."""
-    _rotation(qw, qx, qy, qz, r)
+def contact_row(body: BodyMotion, ground: GroundKernel, r: np.ndarray, i: int,
+                out: ContactForces) -> None:
+    """``ground_contact_kernel`` for one vehicle (``body``), writing row i of ``out``; ``r``
+    (3, 3) is scratch."""
+    feet, k, c, mu = ground.foot_position_body_m, ground.stiffness_Npm, ground.damping_Nspm, \
+        ground.friction_coefficient
+    ground_z, v_slip = ground.ground_z_ned_m, ground.slip_speed_mps
+    force_body, moment_body, foot_force_ned = out.force_body_N, out.moment_body_Nm, \
+        out.foot_force_ned_N
+    pz_cg, vn, ve, vd = body.z_ned_m, body.vn, body.ve, body.vd
+    wp, wq, wr = body.p, body.q, body.r
+    _rotation(body.qw, body.qx, body.qy, body.qz, r)
     fx = fy = fz = mx = my = mz = 0.0
     for j in range(feet.shape[0]):
         bx, by, bz = feet[j, 0], feet[j, 1], feet[j, 2]
@@ -203,10 +232,8 @@ def ground_contact(params: GroundParams, position_ned_m: np.ndarray,
                          f"{omega.shape}; expected (N, 3), (N, 3), (N, 4), (N, 3)")
     force, moment = np.empty((n, 3)), np.empty((n, 3))
     feet = np.empty((n, params.n_feet, 3))
-    ground_contact_kernel(pos, vel, quat, omega, params.foot_position_body_m,
-                          params.stiffness_Npm, params.damping_Nspm,
-                          params.friction_coefficient, params.ground_z_ned_m,
-                          params.slip_speed_mps, force, moment, feet)
+    ground_contact_kernel(pos, vel, quat, omega, params.kernel_args(),
+                          ContactForces(force, moment, feet))
     if single:
         return ContactForces(force[0], moment[0], feet[0])
     return ContactForces(force, moment, feet)

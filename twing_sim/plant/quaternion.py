@@ -6,18 +6,34 @@ Composition: if q_ab takes b-vectors to a and q_bc takes c-vectors to b, q_ac = 
 
 Every function takes arrays of shape (..., 4) (and (..., 3) vectors, (..., 3, 3) matrices)
 and broadcasts the leading axes. These are numpy functions for users, tests, controllers and
-logs; the compiled kernels of :mod:`twing_sim.plant.rigid_body` write the same formulas out inline.
-(``twing_sim.plant.rigid_body.normalize_quaternions`` is the compiled kernel for batched states.)
+logs; compiled kernels take R(q) from ``rotation_entries`` (inlined, the same formula as
+``quat_to_matrix``). (``twing_sim.plant.rigid_body.normalize_quaternions`` is the compiled
+kernel for batched states.)
 """
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 __all__ = [
     "quat_conjugate", "quat_from_axis_angle", "quat_from_matrix", "quat_multiply",
     "quat_normalize", "quat_rotate", "quat_rotate_inverse", "quat_to_matrix",
+    "rotation_entries",
 ]
+
+
+@nb.njit(cache=True, inline="always")
+def rotation_entries(qw, qx, qy, qz):
+    """R(q) of a unit quaternion as its 9 entries, row by row (r00, r01, r02, r10, ..., r22),
+    v_ned = R v_body: the compiled form of ``quat_to_matrix`` (inlined where it is called, so
+    the entries a caller does not use cost nothing)."""
+    return (1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz),
+            2.0 * (qx * qz + qw * qy),
+            2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz),
+            2.0 * (qy * qz - qw * qx),
+            2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx),
+            1.0 - 2.0 * (qx * qx + qy * qy))
 
 
 def _f(a) -> np.ndarray:

@@ -47,17 +47,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
-from twing_sim.plant.quaternion import quat_to_matrix
+from twing_sim.plant.quaternion import quat_to_matrix, rotation_entries
 
 __all__ = [
     "G0_MPS2", "I_OMEGA", "I_POS", "I_QUAT", "I_VEL", "OMEGA", "POS", "QUAT", "STATE_SIZE",
-    "VEL", "RigidBodyParams", "angular_momentum_ned", "derivatives", "kinetic_energy_J",
-    "make_rk4_step", "normalize_quaternions", "pack_state", "rk4_combine", "rk4_stage",
-    "rk4_step", "rk4_step_into", "state_derivative", "step",
+    "VEL", "BodyLoads", "RigidBodyKernel", "RigidBodyParams", "angular_momentum_ned",
+    "derivatives", "kinetic_energy_J", "make_rk4_step", "normalize_quaternions", "pack_state",
+    "rk4_combine", "rk4_stage", "rk4_step", "rk4_step_into", "state_derivative", "step",
 ]
 
 STATE_SIZE = 13
@@ -68,6 +69,23 @@ QUAT = slice(I_QUAT, I_QUAT + 4)
 OMEGA = slice(I_OMEGA, I_OMEGA + 3)
 
 G0_MPS2 = 9.80665  # standard gravity (ISO 80000-3)
+
+
+class RigidBodyKernel(NamedTuple):
+    """``RigidBodyParams`` as the compiled kernels take it (``RigidBodyParams.kernel_args``)."""
+
+    mass_kg: float
+    inertia_kgm2: np.ndarray  # (3, 3) body, about the CG
+    inertia_inv_per_kgm2: np.ndarray  # (3, 3)
+    gravity_ned_mps2: np.ndarray  # (3,)
+
+
+class BodyLoads(NamedTuple):
+    """External loads of N vehicles held over an RK4 stage, (N, 3) each, body axes."""
+
+    force_body_N: np.ndarray
+    moment_body_Nm: np.ndarray  # about the CG
+    rotor_momentum_body_Nms: np.ndarray  # spinning rotors' angular momentum h
 
 
 def _readonly(a, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -111,29 +129,26 @@ class RigidBodyParams:
         return cls(mass_kg=vehicle.mass.mass_kg, inertia_kgm2=vehicle.mass.inertia_matrix,
                    gravity_ned_mps2=np.array([0.0, 0.0, gravity_mps2]))
 
-    def kernel_args(self) -> tuple:
-        """``(mass_kg, inertia_kgm2, inertia_inv_per_kgm2, gravity_ned_mps2)``: the ``params``
-        tuple of ``derivatives``, ``rk4_step`` and ``rk4_step_into``."""
-        return (self.mass_kg, self.inertia_kgm2, self.inertia_inv_per_kgm2,
-                self.gravity_ned_mps2)
+    def kernel_args(self) -> RigidBodyKernel:
+        """The ``params`` record of ``derivatives``, ``rk4_step`` and ``rk4_step_into``."""
+        return RigidBodyKernel(self.mass_kg, self.inertia_kgm2, self.inertia_inv_per_kgm2,
+                               self.gravity_ned_mps2)
 
 
 # --------------------------------------------------------------------------- kernels
 @nb.njit(cache=True)
-def _derivative_row(x, i, force, moment, h, mass, jm, ji, g, out):
-    """out[i] = f(x[i]) for one vehicle (scalar code, no temporaries)."""
+def _derivative_row(x, i, loads, params, out):
+    """out[i] = f(x[i]) for one vehicle (scalar code, no temporaries); ``loads`` a
+    ``BodyLoads``, ``params`` a ``RigidBodyKernel``."""
+    force, moment, h = loads.force_body_N, loads.moment_body_Nm, loads.rotor_momentum_body_Nms
+    jm, ji, g = params.inertia_kgm2, params.inertia_inv_per_kgm2, params.gravity_ned_mps2
     qw, qx, qy, qz = x[i, 6], x[i, 7], x[i, 8], x[i, 9]
     p, q, r = x[i, 10], x[i, 11], x[i, 12]
     fx, fy, fz = force[i, 0], force[i, 1], force[i, 2]
     out[i, 0], out[i, 1], out[i, 2] = x[i, 3], x[i, 4], x[i, 5]
     # R(q) F / m + g (R of the unit quaternion; stage quaternions are unit to O(dt^5))
-    inv_m = 1.0 / mass
-    r00, r01, r02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), \
-        2.0 * (qx * qz + qw * qy)
-    r10, r11, r12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), \
-        2.0 * (qy * qz - qw * qx)
-    r20, r21, r22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), \
-        1.0 - 2.0 * (qx * qx + qy * qy)
+    inv_m = 1.0 / params.mass_kg
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(qw, qx, qy, qz)
     out[i, 3] = (r00 * fx + r01 * fy + r02 * fz) * inv_m + g[0]
     out[i, 4] = (r10 * fx + r11 * fy + r12 * fz) * inv_m + g[1]
     out[i, 5] = (r20 * fx + r21 * fy + r22 * fz) * inv_m + g[2]
@@ -188,10 +203,11 @@ def normalize_quaternions(x, offset):
 @nb.njit(cache=True)
 def derivatives(state, force, moment, rotor_momentum, params, out):
     """d(state)/dt (N, 13) into ``out``; force (N, 3) body N, moment (N, 3) body N m about
-    the CG, rotor_momentum (N, 3) body N m s; ``params`` = ``RigidBodyParams.kernel_args()``."""
-    mass, jm, ji, g = params
+    the CG, rotor_momentum (N, 3) body N m s; ``params`` a ``RigidBodyKernel``
+    (``RigidBodyParams.kernel_args()``)."""
+    loads = BodyLoads(force, moment, rotor_momentum)
     for i in range(state.shape[0]):
-        _derivative_row(state, i, force, moment, rotor_momentum, mass, jm, ji, g, out)
+        _derivative_row(state, i, loads, params, out)
     return out
 
 
@@ -215,7 +231,7 @@ def rk4_combine(x, k1, k2, k3, k4, dt, out):
 def rk4_step_into(state, dt, force, moment, rotor_momentum, params, out):
     """One RK4 step of ``dt`` s with force, moment and rotor momentum held constant; the
     result (quaternion renormalised) goes to ``out`` (N, 13), which may be ``state``."""
-    mass, jm, ji, g = params
+    loads = BodyLoads(force, moment, rotor_momentum)
     n = state.shape[0]
     k1 = np.empty((n, STATE_SIZE))
     k2 = np.empty((n, STATE_SIZE))
@@ -224,13 +240,13 @@ def rk4_step_into(state, dt, force, moment, rotor_momentum, params, out):
     xs = np.empty((n, STATE_SIZE))
     half = 0.5 * dt
     for i in range(n):
-        _derivative_row(state, i, force, moment, rotor_momentum, mass, jm, ji, g, k1)
+        _derivative_row(state, i, loads, params, k1)
         _stage_row(state, k1, half, i, xs)
-        _derivative_row(xs, i, force, moment, rotor_momentum, mass, jm, ji, g, k2)
+        _derivative_row(xs, i, loads, params, k2)
         _stage_row(state, k2, half, i, xs)
-        _derivative_row(xs, i, force, moment, rotor_momentum, mass, jm, ji, g, k3)
+        _derivative_row(xs, i, loads, params, k3)
         _stage_row(state, k3, dt, i, xs)
-        _derivative_row(xs, i, force, moment, rotor_momentum, mass, jm, ji, g, k4)
+        _derivative_row(xs, i, loads, params, k4)
         _combine_row(state, k1, k2, k3, k4, dt, i, out)
         _normalize_row(out, i, I_QUAT)
     return out

@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -65,8 +66,8 @@ from twing_sim.plant.random_streams import (
     vehicle_seed_sequences,
 )
 
-__all__ = ["Gust", "Wind", "WindParams", "W20_MPS", "dryden_psd", "dryden_scales",
-           "wind_kernel"]
+__all__ = ["Gust", "W20_MPS", "Wind", "WindKernel", "WindKernelParams", "WindKernelState",
+           "WindParams", "dryden_psd", "dryden_scales", "wind_kernel", "wind_rows"]
 
 KT = 1852.0 / 3600.0
 W20_MPS = {"none": 0.0, "light": 15.0 * KT, "moderate": 30.0 * KT, "severe": 45.0 * KT}
@@ -83,6 +84,37 @@ class Gust:
     duration_s: float
     peak_ned_mps: tuple[float, float, float]
     hold_s: float = 0.0
+
+
+class WindKernelParams(NamedTuple):
+    """``WindParams`` of N vehicles as ``wind_kernel`` takes them (``WindParams.kernel_args``),
+    with the NED z of the ground plane (the turbulence uses the height above it)."""
+
+    steady_ned_mps: np.ndarray  # (N, 3)
+    gust_start_s: np.ndarray  # (N, G)
+    gust_duration_s: np.ndarray  # (N, G)
+    gust_hold_s: np.ndarray  # (N, G)
+    gust_peak_ned_mps: np.ndarray  # (N, G, 3)
+    w20_mps: np.ndarray  # (N,)
+    airspeed_floor_mps: float
+    altitude_floor_m: float
+    ground_z_ned_m: float
+
+
+class WindKernelState(NamedTuple):
+    """The turbulence state of N vehicles, updated in place by ``wind_kernel``."""
+
+    z: np.ndarray  # (N, 5) unit-variance filter states
+    noise: np.ndarray  # (N, 1, rows, >= 5) pre-drawn normals (``NormalBlocks.buffer``)
+    cursor: np.ndarray  # (N, 1) int64, the next row of ``noise``
+    turbulence_ned_mps: np.ndarray  # (N, 3) turbulence part of the last wind
+
+
+class WindKernel(NamedTuple):
+    """``wind_kernel``'s parameters and state (``Wind.kernel_args``)."""
+
+    params: WindKernelParams
+    state: WindKernelState
 
 
 @dataclass(frozen=True)
@@ -127,6 +159,13 @@ class WindParams:
     @property
     def batch(self) -> int:
         return self.steady_ned_mps.shape[0]
+
+    def kernel_args(self, ground_z_ned_m: float = 0.0) -> WindKernelParams:
+        """The ``params`` record of ``wind_kernel`` over a ground plane at ``ground_z_ned_m``."""
+        return WindKernelParams(self.steady_ned_mps, self.gust_start_s, self.gust_duration_s,
+                                self.gust_hold_s, self.gust_peak_ned_mps, self.w20_mps,
+                                float(self.airspeed_floor_mps), float(self.altitude_floor_m),
+                                float(ground_z_ned_m))
 
     @classmethod
     def from_config(cls, *, steady_ned_mps: tuple[float, float, float] | None = None,
@@ -216,14 +255,17 @@ def _second_order(k: float, z: np.ndarray, j: int, n1: float, n2: float) -> None
 
 @numba.njit(cache=True)
 def wind_kernel(t_s: np.ndarray, pos: np.ndarray, vel: np.ndarray, dt_s: float,
-                ground_z_ned_m: float, steady: np.ndarray, g_start: np.ndarray,
-                g_dur: np.ndarray, g_hold: np.ndarray, g_peak: np.ndarray, w20: np.ndarray,
-                v_floor: float, h_floor: float, z: np.ndarray, noise: np.ndarray,
-                cursor: np.ndarray, wind_out: np.ndarray, turb_out: np.ndarray) -> int:
-    """Wind of N vehicles at their times ``t_s`` (N,) and NED positions / velocities (N, 3);
-    then advance the turbulence states ``z`` (N, 5) by ``dt_s``, reading one row of
-    ``noise`` (N, 1, rows, >= 5) per vehicle at ``cursor`` (N, 1). Writes ``wind_out`` and
-    ``turb_out`` (N, 3, NED); returns the largest cursor afterwards."""
+                wind: WindKernel, wind_out: np.ndarray) -> int:
+    """Wind of N vehicles at their times ``t_s`` (N,) and NED positions / velocities (N, 3)
+    into ``wind_out`` (N, 3, NED); then advance the turbulence states ``wind.state.z`` by
+    ``dt_s``, reading one row of ``noise`` per vehicle at ``cursor``, and write its
+    turbulence part to ``turbulence_ned_mps``. Returns the largest cursor afterwards."""
+    pr, st = wind.params, wind.state
+    steady, g_start, g_dur, g_hold, g_peak, w20 = pr.steady_ned_mps, pr.gust_start_s, \
+        pr.gust_duration_s, pr.gust_hold_s, pr.gust_peak_ned_mps, pr.w20_mps
+    v_floor, h_floor, ground_z_ned_m = pr.airspeed_floor_mps, pr.altitude_floor_m, \
+        pr.ground_z_ned_m
+    z, noise, cursor, turb_out = st.z, st.noise, st.cursor, st.turbulence_ned_mps
     worst = 0
     for i in range(pos.shape[0]):
         m0, m1, m2 = steady[i, 0], steady[i, 1], steady[i, 2]
@@ -266,6 +308,19 @@ def wind_kernel(t_s: np.ndarray, pos: np.ndarray, vel: np.ndarray, dt_s: float,
         _second_order(ku, z[i], 1, row[1], row[2])
         _second_order(dt_s * airspeed / lw, z[i], 3, row[3], row[4])
     return worst
+
+
+@numba.njit(cache=True)
+def wind_rows(wind: WindKernel, a: int, b: int) -> WindKernel:
+    """The ``WindKernel`` of vehicles a..b-1 (views of the same arrays)."""
+    p, s = wind.params, wind.state
+    return WindKernel(WindKernelParams(p.steady_ned_mps[a:b], p.gust_start_s[a:b],
+                                       p.gust_duration_s[a:b], p.gust_hold_s[a:b],
+                                       p.gust_peak_ned_mps[a:b], p.w20_mps[a:b],
+                                       p.airspeed_floor_mps, p.altitude_floor_m,
+                                       p.ground_z_ned_m),
+                      WindKernelState(s.z[a:b], s.noise[a:b], s.cursor[a:b],
+                                      s.turbulence_ned_mps[a:b]))
 
 
 @numba.njit(cache=True)
@@ -342,18 +397,20 @@ class Wind:
         if worst >= self.blocks.rows - 2:
             self.blocks.refill()
 
+    def kernel_args(self) -> WindKernel:
+        """``wind_kernel``'s record of the current parameters and the (shared, live) state."""
+        return WindKernel(self.params.kernel_args(self.ground_z_ned_m),
+                          WindKernelState(self.state, self.blocks.buffer, self.blocks.cursor,
+                                          self.turbulence_ned_mps))
+
     def step(self, t_s: float | np.ndarray, position_ned_m: np.ndarray,
              velocity_ned_mps: np.ndarray) -> np.ndarray:
-        n, p = self.params.batch, self.params
+        n = self.params.batch
         pos = np.ascontiguousarray(np.broadcast_to(position_ned_m, (n, 3)), dtype=float)
         vel = np.ascontiguousarray(np.broadcast_to(velocity_ned_mps, (n, 3)), dtype=float)
         t = np.ascontiguousarray(np.broadcast_to(t_s, (n,)), dtype=float)
         out = np.empty((n, 3))
-        worst = wind_kernel(t, pos, vel, self.dt_s, self.ground_z_ned_m, p.steady_ned_mps,
-                            p.gust_start_s, p.gust_duration_s, p.gust_hold_s,
-                            p.gust_peak_ned_mps, p.w20_mps, p.airspeed_floor_mps,
-                            p.altitude_floor_m, self.state, self.blocks.buffer,
-                            self.blocks.cursor, out, self.turbulence_ned_mps)
+        worst = wind_kernel(t, pos, vel, self.dt_s, self.kernel_args(), out)
         if worst >= self.blocks.rows - 2:
             self.blocks.refill()
         return out

@@ -22,13 +22,22 @@ the kernel then returns (step, vehicle, column) with the vehicles' states left a
 previous step. The kernel also returns early, with no error, when a vehicle's pre-drawn
 turbulence normals run out (the caller refills them and calls again).
 
-Log rows go to ``logs`` (preallocated blocks, :mod:`twing_sim.sim.log`) from row
-``row0`` on; an empty first log array turns recording off.
+Log rows go to ``logs`` (preallocated ``LogBlock``s, :mod:`twing_sim.sim.log`) from row
+``row0`` on; a block of 0 rows turns recording off.
+
+Data by name: the kernels take named records (``typing.NamedTuple``: numba sees a tuple with
+attribute access, at no cost at run time), not positional arguments: ``KernelData`` (start
+time, ``VehicleArrays``, the ``WindKernel``, ``PlantParams``, ``Scratch``, ``LogBlock``);
+``PlantParams`` holds each model's ``kernel_args()`` record (rigid body, engine, actuators,
+ground) and the database's ``LookupTables``. A new parameter is a field of its record and the
+line that reads it. The stage derivative ``_stage_loads(xs, wind, inputs, plant, scratch, k)``
+is what trim and linearisation evaluate (``Simulator.kernel_plant()`` gives ``plant``).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -36,18 +45,27 @@ from numba import types
 from numba.experimental import structref
 
 from twing_sim.database.lookup import (
+    AeroLoads,
+    LookupInputs,
+    LookupPoint,
+    LookupScratch,
+    LookupTables,
     _flight_condition_one,
     _lookup_one,
     lookup_kernel_into,
     lookup_scratch,
 )
-from twing_sim.plant.actuators import actuator_step
+from twing_sim.database.record_box import RecordBox
+from twing_sim.plant.actuators import ActuatorKernel, actuator_step
 from twing_sim.plant.atmosphere import geopotential_altitude_point, isa_point
-from twing_sim.plant.engine import rotor_momentum_row, throttle_lag_step
-from twing_sim.plant.ground import contact_row
+from twing_sim.plant.engine import EngineKernel, rotor_momentum_row, throttle_lag_step
+from twing_sim.plant.ground import BodyMotion, ContactForces, GroundKernel, contact_row
+from twing_sim.plant.quaternion import rotation_entries
 from twing_sim.plant.rigid_body import (
     I_QUAT,
     STATE_SIZE,
+    BodyLoads,
+    RigidBodyKernel,
     _combine_row,
     _derivative_row,
     _normalize_row,
@@ -55,10 +73,12 @@ from twing_sim.plant.rigid_body import (
     rk4_combine,
     rk4_stage,
 )
-from twing_sim.plant.wind import wind_kernel
+from twing_sim.plant.wind import WindKernel, wind_kernel, wind_rows
+from twing_sim.sim.log import LogBlock, log_rows
 
-__all__ = ["KERNEL_ARGS", "QUANTITIES", "REACH_ACCELERATION_MPS2", "KernelArgs",
-           "compiled_entry", "make_kernel_args", "run_kernel_args", "set_kernel_logs"]
+__all__ = ["KERNEL_ARGS", "QUANTITIES", "REACH_ACCELERATION_MPS2", "KernelArgs", "KernelData",
+           "PlantParams", "Scratch", "StageInputs", "VehicleArrays", "compiled_entry",
+           "make_kernel_args", "make_scratch", "run_kernel_args", "set_kernel_logs"]
 
 QUANTITIES = tuple([f"position_ned_m[{k}]" for k in range(3)]
                    + [f"velocity_ned_mps[{k}]" for k in range(3)]
@@ -71,6 +91,96 @@ _NORM = STATE_SIZE  # the column index naming a degenerate quaternion norm
 REACH_ACCELERATION_MPS2 = 3.0 * 9.80665
 
 
+# ----------------------------------------------------------------------------- records
+class PlantParams(NamedTuple):
+    """What stays the same over a run: the models' kernel records, the database, the step."""
+
+    rigid_body: RigidBodyKernel
+    engine: EngineKernel  # its rotor_momentum_per_radps gives the gyroscopic h
+    actuators: ActuatorKernel
+    ground: GroundKernel
+    tables: LookupTables
+    density_inv_m3pkg: float  # 1 / the database's density
+    origin_altitude_m: float  # altitude of the NED origin (ISA density)
+    dt_s: float
+    ground_substeps: int  # RK4 sub-steps of a vehicle near the ground
+    foot_reach_m: float  # the largest |foot position| from the CG
+
+
+class VehicleArrays(NamedTuple):
+    """The simulator's live per-vehicle arrays (leading axis N), updated in place."""
+
+    x: np.ndarray  # (N, 13) state (``rigid_body`` layout)
+    throttle: np.ndarray  # (N, n_prop) effective (lagged) throttle
+    deflection_rad: np.ndarray  # (N, n_surf)
+    rpm: np.ndarray  # (N, n_prop) of the last stage lookup
+    out_of_table: np.ndarray  # (N,) int64 counter
+    cmd_throttle: np.ndarray  # (N, n_prop)
+    cmd_surfaces_rad: np.ndarray  # (N, n_surf)
+    actuator_fault: np.ndarray  # (N, n_surf) int64
+    variation: np.ndarray  # (N, 5): aero scale, 1 / mass scale, CG offset body x, y, z m
+
+
+class StageInputs(NamedTuple):
+    """Per-vehicle inputs held over an RK4 stage; ``rpm`` (the looked-up rpm) is written and
+    ``out_of_table`` incremented by the stage evaluation."""
+
+    throttle_mean: np.ndarray  # (N,)
+    throttle_diff: np.ndarray  # (N,) starboard - port
+    deflection_rad: np.ndarray  # (N, n_surf)
+    variation: np.ndarray  # (N, 5), see ``VehicleArrays``
+    rpm: np.ndarray  # (N, n_prop)
+    out_of_table: np.ndarray  # (N,) int64
+
+
+class Scratch(NamedTuple):
+    """The kernel's work arrays for N vehicles (``make_scratch``; contents not read before
+    written)."""
+
+    aero_force: np.ndarray  # (N, 3) body, from the lookup
+    aero_moment: np.ndarray  # (N, 3)
+    power: np.ndarray  # (N, n_prop)
+    ground: ContactForces  # (N, 3), (N, 3), (N, n_feet, 3)
+    body: BodyLoads  # total force, moment, rotor momentum (N, 3): the rigid body's inputs
+    lookup: LookupScratch
+    rotation: np.ndarray  # (3, 3)
+    V: np.ndarray  # (N,) the batched lookup's coordinates (``LookupInputs``)
+    alpha: np.ndarray
+    beta: np.ndarray
+    p: np.ndarray
+    q: np.ndarray
+    r: np.ndarray
+    density_ratio: np.ndarray
+    throttle_mean: np.ndarray  # (N,)
+    throttle_diff: np.ndarray  # (N,)
+    t_s: np.ndarray  # (N,) time of the step's start
+    k1: np.ndarray  # (N, 13) RK4 stage derivatives
+    k2: np.ndarray
+    k3: np.ndarray
+    k4: np.ndarray
+    stage: np.ndarray  # (N, 13) stage state
+    new: np.ndarray  # (N, 13) new state
+    position0: np.ndarray  # (N, 3) NED at the step's start
+    velocity0: np.ndarray  # (N, 3)
+    wind: np.ndarray  # (N, 3) NED, held over the step
+    out_of_table0: np.ndarray  # (N,) int64 at the step's start
+    near: np.ndarray  # (N,) bool: redone in ground sub-steps
+
+
+class KernelData(NamedTuple):
+    """``_run_kernel``'s data: start time, vehicles, wind, parameters, scratch (None for
+    ``_run_parallel``, which makes one per group) and the log block (``LogBlock``; rows of
+    length 0: no recording)."""
+
+    t0_s: float
+    vehicles: VehicleArrays
+    wind: WindKernel
+    plant: PlantParams
+    scratch: Scratch
+    logs: LogBlock
+
+
+# ----------------------------------------------------------------------------- kernels
 @nb.njit(cache=True)
 def _bad_column(x, i):
     """First non-finite column of row i; ``_NORM`` for a quaternion norm^2 of 0 or inf."""
@@ -84,49 +194,56 @@ def _bad_column(x, i):
 
 
 @nb.njit(cache=True)
-def _may_touch(x, i, feet, ground_z, r_max, dt):
-    """True if a foot of vehicle i is in the ground or could reach it within ``dt``."""
-    qw, qx, qy, qz = x[i, 6], x[i, 7], x[i, 8], x[i, 9]
-    r20, r21 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx)
-    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+def _may_touch(x, i, plant):
+    """True if a foot of vehicle i is in the ground or could reach it within a step."""
+    feet, dt = plant.ground.foot_position_body_m, plant.dt_s
+    _, _, _, _, _, _, r20, r21, r22 = rotation_entries(x[i, 6], x[i, 7], x[i, 8], x[i, 9])
     low = -math.inf
     for j in range(feet.shape[0]):
         low = max(low, r20 * feet[j, 0] + r21 * feet[j, 1] + r22 * feet[j, 2])
-    speed = math.sqrt(x[i, 3] * x[i, 3] + x[i, 4] * x[i, 4] + x[i, 5] * x[i, 5]) + r_max \
+    speed = math.sqrt(x[i, 3] * x[i, 3] + x[i, 4] * x[i, 4] + x[i, 5] * x[i, 5]) \
+        + plant.foot_reach_m \
         * math.sqrt(x[i, 10] * x[i, 10] + x[i, 11] * x[i, 11] + x[i, 12] * x[i, 12])
     reach = speed * dt + 0.5 * REACH_ACCELERATION_MPS2 * dt * dt
-    return x[i, 2] + low + reach >= ground_z
+    return x[i, 2] + low + reach >= plant.ground.ground_z_ned_m
 
 
 @nb.njit(cache=True)
-def _air_data(xs, i, wind, origin_alt, rho0_inv):
+def _air_data(xs, i, wind, plant):
     """(V, alpha, beta, ISA density ratio) of vehicle i at the stage state ``xs[i]``."""
-    qw, qx, qy, qz = xs[i, 6], xs[i, 7], xs[i, 8], xs[i, 9]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(xs[i, 6], xs[i, 7],
+                                                                   xs[i, 8], xs[i, 9])
     ax, ay, az = xs[i, 3] - wind[i, 0], xs[i, 4] - wind[i, 1], xs[i, 5] - wind[i, 2]
     # body = R^T (v - wind)
-    u = (1.0 - 2.0 * (qy * qy + qz * qz)) * ax + 2.0 * (qx * qy + qw * qz) * ay \
-        + 2.0 * (qx * qz - qw * qy) * az
-    v = 2.0 * (qx * qy - qw * qz) * ax + (1.0 - 2.0 * (qx * qx + qz * qz)) * ay \
-        + 2.0 * (qy * qz + qw * qx) * az
-    w = 2.0 * (qx * qz + qw * qy) * ax + 2.0 * (qy * qz - qw * qx) * ay \
-        + (1.0 - 2.0 * (qx * qx + qy * qy)) * az
+    u = r00 * ax + r10 * ay + r20 * az
+    v = r01 * ax + r11 * ay + r21 * az
+    w = r02 * ax + r12 * ay + r22 * az
     V, al, be = _flight_condition_one(u, v, w)
-    ratio = isa_point(geopotential_altitude_point(origin_alt - xs[i, 2]))[2] * rho0_inv
+    air = isa_point(geopotential_altitude_point(plant.origin_altitude_m - xs[i, 2]))
+    ratio = air.density_kgpm3 * plant.density_inv_m3pkg
     return V, al, be, ratio
 
 
 @nb.njit(cache=True)
-def _loads_row(xs, i, rpm, ground, mom_per, var, rb, scr, k):
-    """After the lookup (aero force / moment in scr[0], scr[1]): ground contact, rotor
-    momentum, variation and the rigid-body derivative of vehicle i into ``k[i]``. ``var``
-    (N, 5): per vehicle (aero scale, 1 / mass scale, CG offset body x, y, z m), see
-    ``Simulator.set_variation``."""
-    fa, ma, fg, mg, feet_f, ft, mt, h, rot = scr[0], scr[1], scr[3], scr[4], scr[5], \
-        scr[6], scr[7], scr[8], scr[12]
-    contact_row(xs[i, 2], xs[i, 3], xs[i, 4], xs[i, 5], xs[i, 6], xs[i, 7], xs[i, 8], xs[i, 9],
-                xs[i, 10], xs[i, 11], xs[i, 12], ground[0], ground[1], ground[2], ground[3],
-                ground[4], ground[5], rot, i, fg, mg, feet_f)
-    rotor_momentum_row(rpm, i, mom_per, h)
+def _aero_loads(inputs, scr):
+    """The lookup's output record: loads into the scratch, rpm and counter into ``inputs``."""
+    return AeroLoads(scr.aero_force, scr.aero_moment, inputs.rpm, scr.power,
+                     inputs.out_of_table)
+
+
+@nb.njit(cache=True)
+def _loads_row(xs, i, inputs, plant, scr, k):
+    """After the lookup (aero force / moment in ``scr``): ground contact, rotor momentum,
+    variation and the rigid-body derivative of vehicle i into ``k[i]`` (``variation``: see
+    ``Simulator.set_variation``)."""
+    fa, ma, fg, mg = scr.aero_force, scr.aero_moment, scr.ground.force_body_N, \
+        scr.ground.moment_body_Nm
+    ft, mt, h = scr.body.force_body_N, scr.body.moment_body_Nm, scr.body.rotor_momentum_body_Nms
+    contact_row(BodyMotion(xs[i, 2], xs[i, 3], xs[i, 4], xs[i, 5], xs[i, 6], xs[i, 7], xs[i, 8],
+                           xs[i, 9], xs[i, 10], xs[i, 11], xs[i, 12]),
+                plant.ground, scr.rotation, i, scr.ground)
+    rotor_momentum_row(inputs.rpm, i, plant.engine.rotor_momentum_per_radps, h)
+    var = inputs.variation
     a, s_inv, dx, dy, dz = var[i, 0], var[i, 1], var[i, 2], var[i, 3], var[i, 4]
     fx, fy, fz = a * fa[i, 0], a * fa[i, 1], a * fa[i, 2]
     # about the shifted CG: M - d x F; mass scale s: external loads and h over s
@@ -138,68 +255,72 @@ def _loads_row(xs, i, rpm, ground, mom_per, var, rb, scr, k):
     mt[i, 2] = (a * ma[i, 2] - (dx * fy - dy * fx) + mg[i, 2]) * s_inv
     for j in range(3):
         h[i, j] *= s_inv
-    _derivative_row(xs, i, ft, mt, h, rb[0], rb[1], rb[2], rb[3], k)
+    _derivative_row(xs, i, scr.body, plant.rigid_body, k)
 
 
 @nb.njit(cache=True)
-def _stage_loads(xs, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables, ground,
-                 mom_per, var, rb, scr, lk, k):
-    """Derivatives of all vehicles at the stage states ``xs`` into ``k``: one batched
-    lookup (``lk``: its (N,) inputs V, alpha, beta, p, q, r, density ratio), then
-    ``_loads_row`` per vehicle."""
-    V, al, be, p, q, r, ratio = lk
+def _stage_loads(xs, wind, inputs, plant, scr, k):
+    """Derivatives of all vehicles at the stage states ``xs`` (N, 13) into ``k`` (N, 13),
+    with the wind (N, 3) NED and ``inputs`` (a ``StageInputs``) held: air data per vehicle,
+    one batched lookup, then ``_loads_row`` per vehicle. ``plant`` a ``PlantParams``, ``scr``
+    a ``Scratch`` of N vehicles."""
+    V, al, be, p, q, r, ratio = scr.V, scr.alpha, scr.beta, scr.p, scr.q, scr.r, \
+        scr.density_ratio
     for i in range(xs.shape[0]):
-        V[i], al[i], be[i], ratio[i] = _air_data(xs, i, wind, origin_alt, rho0_inv)
+        V[i], al[i], be[i], ratio[i] = _air_data(xs, i, wind, plant)
         p[i], q[i], r[i] = xs[i, 10], xs[i, 11], xs[i, 12]
+    out = _aero_loads(inputs, scr)
     if xs.shape[0] == 1:  # as lookup_kernel_into, on the kernel's scratch (no allocation)
-        if _lookup_one(tables, 0, V[0], al[0], be[0], th[0], p[0], q[0], r[0], defl, td[0],
-                       ratio[0], scr[0], scr[1], rpm, scr[2], scr[9], scr[10], scr[11]):
-            oot[0] += 1
+        pt = LookupPoint(V[0], al[0], be[0], inputs.throttle_mean[0], p[0], q[0], r[0],
+                         inputs.throttle_diff[0], ratio[0])
+        if _lookup_one(plant.tables, 0, pt, inputs.deflection_rad, out, scr.lookup):
+            out.out_of_table[0] += 1
     else:
-        lookup_kernel_into(tables, V, al, be, th, p, q, r, defl, td, ratio, oot, scr[0], scr[1],
-                           rpm, scr[2])
+        lookup_kernel_into(plant.tables, LookupInputs(V, al, be, inputs.throttle_mean, p, q, r,
+                                                      inputs.throttle_diff, ratio,
+                                                      inputs.deflection_rad), out)
     for i in range(xs.shape[0]):
-        _loads_row(xs, i, rpm, ground, mom_per, var, rb, scr, k)
+        _loads_row(xs, i, inputs, plant, scr, k)
 
 
 @nb.njit(cache=True)
-def _stage_loads_one(xs, i, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables,
-                     ground, mom_per, var, rb, scr, k):
+def _stage_loads_one(xs, i, wind, inputs, plant, scr, k):
     """``_stage_loads`` of vehicle i alone (its own lookup)."""
-    V, al, be, ratio = _air_data(xs, i, wind, origin_alt, rho0_inv)
-    if _lookup_one(tables, i, V, al, be, th[i], xs[i, 10], xs[i, 11], xs[i, 12], defl, td[i],
-                   ratio, scr[0], scr[1], rpm, scr[2], scr[9], scr[10], scr[11]):
-        oot[i] += 1
-    _loads_row(xs, i, rpm, ground, mom_per, var, rb, scr, k)
+    V, al, be, ratio = _air_data(xs, i, wind, plant)
+    pt = LookupPoint(V, al, be, inputs.throttle_mean[i], xs[i, 10], xs[i, 11], xs[i, 12],
+                     inputs.throttle_diff[i], ratio)
+    if _lookup_one(plant.tables, i, pt, inputs.deflection_rad, _aero_loads(inputs, scr),
+                   scr.lookup):
+        inputs.out_of_table[i] += 1
+    _loads_row(xs, i, inputs, plant, scr, k)
 
 
 @nb.njit(cache=True)
-def _vehicle_step(x, i, dt, n_sub, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables,
-                  ground, mom_per, var, rb, scr, ks, log_f, log_m, row):
-    """RK4 of vehicle i over ``dt`` in ``n_sub`` sub-steps, from x[i] into ks[5][i] (the new
-    state); the aero loads at the step's start go to log row ``row`` (when ``row`` >= 0).
-    Returns the first bad column of a stage or of the new state, or -1."""
-    k1, k2, k3, k4, xs, xn = ks[0], ks[1], ks[2], ks[3], ks[4], ks[5]
-    fa, ma = scr[0], scr[1]
-    h = dt / n_sub
+def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
+    """RK4 of vehicle i over a step in ``plant.ground_substeps`` sub-steps, from x[i] into
+    ``scr.new[i]``; the aero loads at the step's start go to log row ``row`` (when ``row``
+    >= 0). Returns the first bad column of a stage or of the new state, or -1."""
+    k1, xs, xn = scr.k1, scr.stage, scr.new
+    ks = (scr.k1, scr.k2, scr.k3, scr.k4)
+    fa, ma = scr.aero_force, scr.aero_moment
+    n_sub = plant.ground_substeps
+    h = plant.dt_s / n_sub
     half = 0.5 * h
     for j in range(STATE_SIZE):
         xn[i, j] = x[i, j]
     for sub in range(n_sub):
-        _stage_loads_one(xn, i, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables,
-                         ground, mom_per, var, rb, scr, k1)
+        _stage_loads_one(xn, i, wind, inputs, plant, scr, k1)
         if sub == 0 and row >= 0:
             for j in range(3):
-                log_f[row, i, j] = fa[i, j]
-                log_m[row, i, j] = ma[i, j]
+                logs.aero_force_body_N[row, i, j] = fa[i, j]
+                logs.aero_moment_body_Nm[row, i, j] = ma[i, j]
         for stage in range(3):
             _stage_row(xn, ks[stage], h if stage == 2 else half, i, xs)
             bad = _bad_column(xs, i)
             if bad >= 0:
                 return bad
-            _stage_loads_one(xs, i, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables,
-                             ground, mom_per, var, rb, scr, ks[stage + 1])
-        _combine_row(xn, k1, k2, k3, k4, h, i, xn)
+            _stage_loads_one(xs, i, wind, inputs, plant, scr, ks[stage + 1])
+        _combine_row(xn, k1, scr.k2, scr.k3, scr.k4, h, i, xn)
         bad = _bad_column(xn, i)
         if bad >= 0:
             return bad
@@ -208,17 +329,17 @@ def _vehicle_step(x, i, dt, n_sub, wind, th, td, defl, rpm, oot, origin_alt, rho
 
 
 @nb.njit(cache=True)
-def _scratch(n, n_prop, n_feet):
-    """Per-call scratch: the stage loads (see ``_loads_row``), the RK4 rows (k1..k4, stage
-    state, new state), the lookup inputs and per-step arrays."""
+def make_scratch(n, n_prop, n_feet):
+    """A ``Scratch`` for ``n`` vehicles of ``n_prop`` propellers and ``n_feet`` feet."""
     s3 = np.empty((10, n, 3))
-    scr = (s3[0], s3[1], np.empty((n, n_prop)), s3[2], s3[3], np.empty((n, n_feet, 3)), s3[4],
-           s3[5], s3[6], np.empty(16, np.uint64), np.empty(16), lookup_scratch(n_prop),
-           np.empty((3, 3)))
     s13 = np.empty((6, n, STATE_SIZE))
     s1 = np.empty((10, n))
-    lk = (s1[0], s1[1], s1[2], s1[3], s1[4], s1[5], s1[6])
-    return scr, s13, lk, s1, s3[7], s3[8], s3[9], np.empty(n, np.int64), np.empty(n, np.bool_)
+    return Scratch(s3[0], s3[1], np.empty((n, n_prop)),
+                   ContactForces(s3[2], s3[3], np.empty((n, n_feet, 3))),
+                   BodyLoads(s3[4], s3[5], s3[6]), lookup_scratch(n_prop), np.empty((3, 3)),
+                   s1[0], s1[1], s1[2], s1[3], s1[4], s1[5], s1[6], s1[7], s1[8], s1[9],
+                   s13[0], s13[1], s13[2], s13[3], s13[4], s13[5], s3[7], s3[8], s3[9],
+                   np.empty(n, np.int64), np.empty(n, np.bool_))
 
 
 @nb.njit(cache=True)
@@ -233,25 +354,44 @@ def _check_rows(x, near):
 
 
 @nb.njit(cache=True)
-def _run_kernel(n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fault, rb, eng,
-                mom_per, var, act, tables, w_mean, w_diff, rho0_inv, origin_alt, ground, wind_p,
-                wind_s, scratch, logs, row0):
-    """Advance all vehicles up to ``n_steps`` steps (see the module docstring). ``ground`` =
-    (feet, stiffness, damping, friction, ground z, slip speed, n_sub, foot reach m);
-    ``scratch`` = ``_scratch(n, n_prop, n_feet)`` (contents not read before written). Returns
-    (steps done, bad vehicle, bad column, largest turbulence cursor); (steps, -1, -1, c)
-    when all stayed finite (steps < n_steps when the turbulence block ran out)."""
+def _write_log_row(logs, row, t_s, v, wind):
+    """Log row ``row`` of all vehicles after a step (the aero loads are written before)."""
+    x, rpm, thr, defl = v.x, v.rpm, v.throttle, v.deflection_rad
+    for i in range(x.shape[0]):
+        logs.t_s[row, i] = t_s
+        for j in range(STATE_SIZE):
+            logs.state[row, i, j] = x[i, j]
+        for j in range(rpm.shape[1]):
+            logs.rpm[row, i, j] = rpm[i, j]
+            logs.throttle_effective[row, i, j] = thr[i, j]
+            logs.cmd_throttle[row, i, j] = v.cmd_throttle[i, j]
+        for j in range(defl.shape[1]):
+            logs.surface_deflection_rad[row, i, j] = defl[i, j]
+            logs.cmd_surfaces_rad[row, i, j] = v.cmd_surfaces_rad[i, j]
+        for j in range(3):
+            logs.wind_ned_mps[row, i, j] = wind[i, j]
+
+
+@nb.njit(cache=True)
+def _run_kernel(n_steps, step0, row0, d):
+    """Advance all vehicles of ``d`` (a ``KernelData``) up to ``n_steps`` steps (see the
+    module docstring), logging from row ``row0`` on. Returns (steps done, bad vehicle, bad
+    column, largest turbulence cursor); (steps, -1, -1, c) when all stayed finite
+    (steps < n_steps when the turbulence block ran out)."""
+    v, wind, plant, scr, logs = d.vehicles, d.wind, d.plant, d.scratch, d.logs
+    x, thr, defl, oot = v.x, v.throttle, v.deflection_rad, v.out_of_table
+    dt, n_sub = plant.dt_s, plant.ground_substeps
+    w_mean, w_diff = plant.tables.throttle_mean_weights, plant.tables.throttle_diff_weights
     n, n_prop = x.shape[0], thr.shape[1]
-    feet, gz, n_sub, r_max = ground[0], ground[4], ground[6], ground[7]
-    steady, g_start, g_dur, g_hold, g_peak, w20, v_floor, h_floor, gz_wind = wind_p
-    wz, noise, cursor, turb = wind_s
-    log_t, log_x, log_rpm, log_defl, log_thr, log_ct, log_cs, log_f, log_m, log_w, log_oot = logs
-    recording = log_t.shape[0] > 0
-    scr, s13, lk, s1, pos0, vel0, wind, oot0, near = scratch
-    fa, ma = scr[0], scr[1]
-    k1, k2, k3, k4, xs, xn = s13[0], s13[1], s13[2], s13[3], s13[4], s13[5]
-    ks = (k1, k2, k3, k4, xs, xn)
-    th, td, tv = s1[7], s1[8], s1[9]
+    cursor, noise = wind.state.cursor, wind.state.noise
+    recording = logs.t_s.shape[0] > 0
+    fa, ma = scr.aero_force, scr.aero_moment
+    k1, xs, xn = scr.k1, scr.stage, scr.new
+    ks = (scr.k1, scr.k2, scr.k3, scr.k4)
+    th, td, tv = scr.throttle_mean, scr.throttle_diff, scr.t_s
+    pos0, vel0, wind_now, oot0, near = scr.position0, scr.velocity0, scr.wind, \
+        scr.out_of_table0, scr.near
+    inputs = StageInputs(th, td, defl, v.variation, v.rpm, oot)
     worst = 0
     for i in range(n):
         worst = max(worst, cursor[i, 0])
@@ -260,21 +400,20 @@ def _run_kernel(n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fa
     for s in range(n_steps):
         if worst >= last_row:  # the next step would read past the pre-drawn normals
             return s, -1, -1, worst
-        t_start = t0 + (step0 + s) * dt
+        t_start = d.t0_s + (step0 + s) * dt
         row = row0 + s if recording else -1
         any_near = False
         for i in range(n):
             tv[i] = t_start
             oot0[i] = oot[i]
-            near[i] = n_sub > 1 and _may_touch(x, i, feet, gz, r_max, dt)
+            near[i] = n_sub > 1 and _may_touch(x, i, plant)
             any_near |= near[i]
             for j in range(3):
                 pos0[i, j] = x[i, j]
                 vel0[i, j] = x[i, 3 + j]
-        worst = wind_kernel(tv, pos0, vel0, dt, gz_wind, steady, g_start, g_dur, g_hold,
-                            g_peak, w20, v_floor, h_floor, wz, noise, cursor, wind, turb)
-        actuator_step(defl, cmd_s, dt, fault, act, defl)
-        throttle_lag_step(thr, cmd_t, dt, eng, thr)
+        worst = wind_kernel(tv, pos0, vel0, dt, wind, wind_now)
+        actuator_step(defl, v.cmd_surfaces_rad, dt, v.actuator_fault, plant.actuators, defl)
+        throttle_lag_step(thr, v.cmd_throttle, dt, plant.engine, thr)
         for i in range(n):
             a = b = 0.0
             for j in range(n_prop):
@@ -282,21 +421,19 @@ def _run_kernel(n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fa
                 b += w_diff[j] * thr[i, j]
             th[i], td[i] = a, b
         # one RK4 step of dt for all (the vehicles near the ground are redone below)
-        _stage_loads(x, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables, ground,
-                     mom_per, var, rb, scr, lk, k1)
+        _stage_loads(x, wind_now, inputs, plant, scr, k1)
         if recording:
             for i in range(n):
                 for j in range(3):
-                    log_f[row, i, j] = fa[i, j]
-                    log_m[row, i, j] = ma[i, j]
+                    logs.aero_force_body_N[row, i, j] = fa[i, j]
+                    logs.aero_moment_body_Nm[row, i, j] = ma[i, j]
         for stage in range(3):
             rk4_stage(x, ks[stage], dt if stage == 2 else half, xs)
             i, j = _check_rows(xs, near)
             if i >= 0:
                 return s, i, j, worst
-            _stage_loads(xs, wind, th, td, defl, rpm, oot, origin_alt, rho0_inv, tables,
-                         ground, mom_per, var, rb, scr, lk, ks[stage + 1])
-        rk4_combine(x, k1, k2, k3, k4, dt, xn)
+            _stage_loads(xs, wind_now, inputs, plant, scr, ks[stage + 1])
+        rk4_combine(x, k1, scr.k2, scr.k3, scr.k4, dt, xn)
         i, j = _check_rows(xn, near)
         if i >= 0:
             return s, i, j, worst
@@ -310,59 +447,47 @@ def _run_kernel(n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fa
             for i in range(n):
                 if near[i]:
                     oot[i] = oot0[i]
-                    j = _vehicle_step(x, i, dt, n_sub, wind, th, td, defl, rpm, oot,
-                                      origin_alt, rho0_inv, tables, ground, mom_per, var, rb,
-                                      scr, ks, log_f, log_m, row)
+                    j = _vehicle_step(x, i, wind_now, inputs, plant, scr, logs, row)
                     if j >= 0:
                         return s, i, j, worst
         x[:, :] = xn
         if recording:
+            _write_log_row(logs, row, t_start + dt, v, wind_now)
             for i in range(n):
-                log_t[row, i] = t_start + dt
-                log_oot[row, i] = oot[i] - oot0[i]
-                for j in range(STATE_SIZE):
-                    log_x[row, i, j] = x[i, j]
-                for j in range(n_prop):
-                    log_rpm[row, i, j] = rpm[i, j]
-                    log_thr[row, i, j] = thr[i, j]
-                    log_ct[row, i, j] = cmd_t[i, j]
-                for j in range(defl.shape[1]):
-                    log_defl[row, i, j] = defl[i, j]
-                    log_cs[row, i, j] = cmd_s[i, j]
-                for j in range(3):
-                    log_w[row, i, j] = wind[i, j]
+                logs.out_of_table[row, i] = oot[i] - oot0[i]
     return n_steps, -1, -1, worst
 
 
+@nb.njit(cache=True)
+def _vehicle_rows(v, a, b):
+    """The ``VehicleArrays`` of vehicles a..b-1 (views)."""
+    return VehicleArrays(v.x[a:b], v.throttle[a:b], v.deflection_rad[a:b], v.rpm[a:b],
+                         v.out_of_table[a:b], v.cmd_throttle[a:b], v.cmd_surfaces_rad[a:b],
+                         v.actuator_fault[a:b], v.variation[a:b])
+
+
 @nb.njit(cache=True, parallel=True)
-def _run_parallel(n_chunks, n_steps, step0, t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fault,
-                  rb, eng, mom_per, var, act, tables, w_mean, w_diff, rho0_inv, origin_alt, ground,
-                  wind_p, wind_s, logs, row0, result):
+def _run_parallel(n_chunks, n_steps, step0, row0, d, result):
     """``_run_kernel`` on ``n_chunks`` contiguous groups of vehicles in parallel (the same
     per-vehicle arithmetic, so the same results bit for bit), all for the same number of
-    steps (limited to what the turbulence block holds); ``result`` (n_chunks, 4) gets each
-    group's return value (vehicle index in the whole batch)."""
-    n = x.shape[0]
-    steady, g_start, g_dur, g_hold, g_peak, w20, v_floor, h_floor, gz_wind = wind_p
-    wz, noise, cursor, turb = wind_s
-    l0, l1, l2, l3, l4, l5, l6, l7, l8, l9, l10 = logs
+    steps (limited to what the turbulence block holds), each group with its own scratch
+    (``d.scratch`` is not used); ``result`` (n_chunks, 4) gets each group's return value
+    (vehicle index in the whole batch)."""
+    n, n_prop = d.vehicles.x.shape[0], d.vehicles.throttle.shape[1]
+    n_feet = d.plant.ground.foot_position_body_m.shape[0]
+    cursor = d.wind.state.cursor
     worst = 0
     for i in range(n):
         worst = max(worst, cursor[i, 0])
-    n_steps = max(0, min(n_steps, noise.shape[2] - 1 - worst))
+    n_steps = max(0, min(n_steps, d.wind.state.noise.shape[2] - 1 - worst))
+    box = RecordBox(d)  # the nested record passes into the parallel loop boxed
     for c in nb.prange(n_chunks):
         a, b = c * n // n_chunks, (c + 1) * n // n_chunks
-        wp = (steady[a:b], g_start[a:b], g_dur[a:b], g_hold[a:b], g_peak[a:b], w20[a:b],
-              v_floor, h_floor, gz_wind)
-        ws = (wz[a:b], noise[a:b], cursor[a:b], turb[a:b])
-        lg = (l0[:, a:b], l1[:, a:b], l2[:, a:b], l3[:, a:b], l4[:, a:b], l5[:, a:b],
-              l6[:, a:b], l7[:, a:b], l8[:, a:b], l9[:, a:b], l10[:, a:b])
-        steps, i, j, w = _run_kernel(n_steps, step0, t0, dt, x[a:b], thr[a:b], defl[a:b],
-                                     rpm[a:b], oot[a:b], cmd_t[a:b], cmd_s[a:b], fault[a:b],
-                                     rb, eng, mom_per, var[a:b], act, tables, w_mean, w_diff,
-                                     rho0_inv, origin_alt, ground, wp, ws,
-                                     _scratch(b - a, thr.shape[1], ground[0].shape[0]), lg,
-                                     row0)
+        whole = box.value
+        part = KernelData(whole.t0_s, _vehicle_rows(whole.vehicles, a, b),
+                          wind_rows(whole.wind, a, b), whole.plant,
+                          make_scratch(b - a, n_prop, n_feet), log_rows(whole.logs, a, b))
+        steps, i, j, w = _run_kernel(n_steps, step0, row0, part)
         result[c, 0] = steps
         result[c, 1] = i + a if i >= 0 else -1
         result[c, 2] = j
@@ -382,13 +507,11 @@ def compiled_entry(dispatcher, args: tuple):
 
 
 # ----------------------------------------------------------------------------- held arguments
-# The serial kernel's arguments that stay the same from call to call (the simulator's state
+# The serial kernel's data that stays the same from call to call (the simulator's state
 # arrays, updated in place, its parameters, the database, the scratch, the current log
 # block), held once on the compiled side: a call then unboxes one object (~0.2 us) where the
-# ~60 arrays and scalars of ``_run_kernel``'s nested tuples took ~3 us, and allocates nothing.
-KERNEL_ARGS = ("t0", "dt", "x", "thr", "defl", "rpm", "oot", "cmd_t", "cmd_s", "fault", "rb",
-               "eng", "mom_per", "var", "act", "tables", "w_mean", "w_diff", "rho0_inv",
-               "origin_alt", "ground", "wind_p", "wind_s", "scratch", "logs")
+# ~60 arrays and scalars of the nested records took ~3 us, and allocates nothing.
+KERNEL_ARGS = KernelData._fields
 
 
 @structref.register
@@ -400,24 +523,20 @@ class KernelArgsType(types.StructRef):
 
 
 class KernelArgs(structref.StructRefProxy):
-    """``_run_kernel``'s arguments after (n_steps, step0), without ``row0``, held by
-    reference (the arrays are shared with the caller, not copied): build with
-    ``make_kernel_args``, point at a log block with ``set_kernel_logs``, run with
-    ``run_kernel_args``."""
+    """A ``KernelData`` held by reference (the arrays are shared with the caller, not
+    copied): build with ``make_kernel_args``, point at a log block with ``set_kernel_logs``,
+    run with ``run_kernel_args``."""
 
 
 structref.define_proxy(KernelArgs, KernelArgsType, list(KERNEL_ARGS))
 
 
 @nb.njit(cache=True)
-def make_kernel_args(t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fault, rb, eng, mom_per,
-                     var, act, tables, w_mean, w_diff, rho0_inv, origin_alt, ground, wind_p,
-                     wind_s, logs):
-    """A ``KernelArgs`` of these (``_run_kernel``'s arguments) with its own scratch."""
-    scratch = _scratch(x.shape[0], thr.shape[1], ground[0].shape[0])
-    return KernelArgs(t0, dt, x, thr, defl, rpm, oot, cmd_t, cmd_s, fault, rb, eng, mom_per,
-                      var, act, tables, w_mean, w_diff, rho0_inv, origin_alt, ground, wind_p,
-                      wind_s, scratch, logs)
+def make_kernel_args(t0_s, vehicles, wind, plant, logs):
+    """A ``KernelArgs`` of these (``KernelData``'s fields) with its own scratch."""
+    scratch = make_scratch(vehicles.x.shape[0], vehicles.throttle.shape[1],
+                           plant.ground.foot_position_body_m.shape[0])
+    return KernelArgs(t0_s, vehicles, wind, plant, scratch, logs)
 
 
 @nb.njit(cache=True)
@@ -429,9 +548,7 @@ def set_kernel_logs(args, logs):
 
 @nb.njit(cache=True)
 def run_kernel_args(n_steps, step0, args, row0):
-    """``_run_kernel(n_steps, step0, <args>, row0)``: same arithmetic, same results."""
+    """``_run_kernel(n_steps, step0, row0, <args as a KernelData>)``."""
     a = args
-    return _run_kernel(n_steps, step0, a.t0, a.dt, a.x, a.thr, a.defl, a.rpm, a.oot, a.cmd_t,
-                       a.cmd_s, a.fault, a.rb, a.eng, a.mom_per, a.var, a.act, a.tables,
-                       a.w_mean, a.w_diff, a.rho0_inv, a.origin_alt, a.ground, a.wind_p,
-                       a.wind_s, a.scratch, a.logs, row0)
+    return _run_kernel(n_steps, step0, row0, KernelData(a.t0_s, a.vehicles, a.wind, a.plant,
+                                                        a.scratch, a.logs))

@@ -13,15 +13,33 @@ about 1.5 x the raw data (the unfilled tail of the last block) and a long sessio
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+import numba as nb
 import numpy as np
 
 from twing_sim.plant.rigid_body import STATE_SIZE
 
-__all__ = ["LOG_KEYS", "MAX_BLOCK_BYTES", "MIN_BLOCK_ROWS", "LogBlocks"]
+__all__ = ["LOG_KEYS", "MAX_BLOCK_BYTES", "MIN_BLOCK_ROWS", "LogBlock", "LogBlocks", "log_rows"]
 
-LOG_KEYS = ("t_s", "state", "rpm", "surface_deflection_rad", "throttle_effective",
-            "cmd_throttle", "cmd_surfaces_rad", "aero_force_body_N", "aero_moment_body_Nm",
-            "wind_ned_mps", "out_of_table")
+
+class LogBlock(NamedTuple):
+    """One block of log rows, one array per key, leading axes (rows, N)."""
+
+    t_s: np.ndarray  # (rows, N) at the step's end
+    state: np.ndarray  # (rows, N, 13) after the step
+    rpm: np.ndarray  # (rows, N, n_prop)
+    surface_deflection_rad: np.ndarray  # (rows, N, n_surf)
+    throttle_effective: np.ndarray  # (rows, N, n_prop)
+    cmd_throttle: np.ndarray  # (rows, N, n_prop)
+    cmd_surfaces_rad: np.ndarray  # (rows, N, n_surf)
+    aero_force_body_N: np.ndarray  # (rows, N, 3) at the step's start
+    aero_moment_body_Nm: np.ndarray  # (rows, N, 3)
+    wind_ned_mps: np.ndarray  # (rows, N, 3) held over the step
+    out_of_table: np.ndarray  # (rows, N) int64: clamped lookups in the step
+
+
+LOG_KEYS = LogBlock._fields
 MIN_BLOCK_ROWS = 256
 MAX_BLOCK_BYTES = 32 * 2 ** 20
 
@@ -33,20 +51,25 @@ class LogBlocks:
         self.n, self.n_prop, self.n_surf, self.keep = n, n_prop, n_surf, keep
         self.row_bytes = 8 * n * (1 + STATE_SIZE + 3 * n_prop + 2 * n_surf + 9 + 1)
         self.max_rows = max(MIN_BLOCK_ROWS, MAX_BLOCK_BYTES // self.row_bytes)
-        self.blocks: list[tuple] = []  # full blocks, then the one being filled
+        self.blocks: list[LogBlock] = []  # full blocks, then the one being filled
         self.filled: list[int] = []  # rows used in each block
         self.rows = 0  # rows logged
         self._block, self._row, self._room = (), 0, 0  # the block being filled, its next row
 
-    def empty(self, rows: int) -> tuple:
-        """A new block of ``rows`` rows (uninitialised), in ``LOG_KEYS`` order."""
+    def empty(self, rows: int) -> LogBlock:
+        """A new block of ``rows`` rows (uninitialised)."""
         n, p, s = self.n, self.n_prop, self.n_surf
-        return (np.empty((rows, n)), np.empty((rows, n, STATE_SIZE)), np.empty((rows, n, p)),
-                np.empty((rows, n, s)), np.empty((rows, n, p)), np.empty((rows, n, p)),
-                np.empty((rows, n, s)), np.empty((rows, n, 3)), np.empty((rows, n, 3)),
-                np.empty((rows, n, 3)), np.empty((rows, n), dtype=np.int64))
+        return LogBlock(t_s=np.empty((rows, n)), state=np.empty((rows, n, STATE_SIZE)),
+                        rpm=np.empty((rows, n, p)), surface_deflection_rad=np.empty((rows, n, s)),
+                        throttle_effective=np.empty((rows, n, p)),
+                        cmd_throttle=np.empty((rows, n, p)),
+                        cmd_surfaces_rad=np.empty((rows, n, s)),
+                        aero_force_body_N=np.empty((rows, n, 3)),
+                        aero_moment_body_Nm=np.empty((rows, n, 3)),
+                        wind_ned_mps=np.empty((rows, n, 3)),
+                        out_of_table=np.empty((rows, n), dtype=np.int64))
 
-    def reserve(self, k: int) -> tuple[tuple, int, int]:
+    def reserve(self, k: int) -> tuple[LogBlock, int, int]:
         """Room for up to ``k`` rows: (block, first free row, rows that fit, 1..k)."""
         room = self._room
         if room > 0:  # the block being filled has room (every step() but one in many)
@@ -58,7 +81,7 @@ class LogBlocks:
             self.blocks.append(self.empty(max(min(k, self.max_rows), grow)))
             self.filled.append(0)
         self._block, self._row = self.blocks[-1], 0
-        self._room = len(self._block[0])
+        self._room = len(self._block.t_s)
         return self._block, 0, min(k, self._room)
 
     def commit(self, rows: int) -> None:
@@ -83,6 +106,16 @@ class LogBlocks:
                 break
             rows -= used
             first = max(start - rows, 0)
-            parts.append(tuple(a[first:used] for a in block))
+            parts.append(LogBlock(*(a[first:used] for a in block)))
         parts = parts[::-1] or [self.empty(0)]
-        return {key: np.concatenate([p[j] for p in parts]) for j, key in enumerate(LOG_KEYS)}
+        return {key: np.concatenate([getattr(p, key) for p in parts]) for key in LOG_KEYS}
+
+
+@nb.njit(cache=True)
+def log_rows(logs: LogBlock, a: int, b: int) -> LogBlock:
+    """The columns of vehicles a..b-1 of a block (views)."""
+    return LogBlock(logs.t_s[:, a:b], logs.state[:, a:b], logs.rpm[:, a:b],
+                    logs.surface_deflection_rad[:, a:b], logs.throttle_effective[:, a:b],
+                    logs.cmd_throttle[:, a:b], logs.cmd_surfaces_rad[:, a:b],
+                    logs.aero_force_body_N[:, a:b], logs.aero_moment_body_Nm[:, a:b],
+                    logs.wind_ned_mps[:, a:b], logs.out_of_table[:, a:b])

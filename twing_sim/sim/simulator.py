@@ -75,6 +75,9 @@ from twing_sim.plant.sensors import SensorParams, SensorReadings, Sensors
 from twing_sim.plant.wind import Wind, WindParams
 from twing_sim.sim.kernel import (
     QUANTITIES,
+    KernelData,
+    PlantParams,
+    VehicleArrays,
     _run_parallel,
     compiled_entry,
     make_kernel_args,
@@ -333,42 +336,46 @@ class Simulator:
         self._cmd_s[...] = surfaces_rad
         self._advance(n_steps)
 
+    def kernel_plant(self) -> PlantParams:
+        """The compiled step's ``PlantParams`` record (the models' kernel records, the
+        database, dt): what ``kernel._stage_loads`` takes to evaluate the derivatives."""
+        gp = self.ground
+        return PlantParams(
+            rigid_body=self.rigid_body.kernel_args(), engine=self.engines.kernel_args(),
+            actuators=self.actuators.kernel_args(), ground=gp.kernel_args(),
+            tables=self.tables.kernel_tables,
+            density_inv_m3pkg=1.0 / self.tables.density_kgpm3,
+            origin_altitude_m=self.origin_altitude_m, dt_s=self.dt,
+            ground_substeps=self.ground_substeps,
+            foot_reach_m=float(np.max(np.linalg.norm(gp.foot_position_body_m, axis=1))))
+
     def _kernel_call(self) -> tuple:
-        """(x, wind params, kernel entry, its arguments after (n, step0), result array
+        """(x, wind params, kernel entry, its ``KernelData`` (parallel), result array
         (parallel), held ``KernelArgs`` (serial)), cached: rebuilt after ``reset`` (new
         state arrays) or ``set_wind_params``."""
         c = self._call
         if c is not None and c[0] is self._x and c[1] is self.wind.params:
             return c
-        gp, wp = self.ground, self.wind.params
-        ground = (gp.foot_position_body_m, gp.stiffness_Npm, gp.damping_Nspm,
-                  gp.friction_coefficient, gp.ground_z_ned_m, gp.slip_speed_mps,
-                  self.ground_substeps, float(np.max(np.linalg.norm(gp.foot_position_body_m,
-                                                                   axis=1))))
-        wind_p = (wp.steady_ned_mps, wp.gust_start_s, wp.gust_duration_s, wp.gust_hold_s,
-                  wp.gust_peak_ned_mps, wp.w20_mps, wp.airspeed_floor_mps, wp.altitude_floor_m,
-                  self.wind.ground_z_ned_m)
-        blocks = self.wind.blocks
-        wind_s = (self.wind.state, blocks.buffer, blocks.cursor, self.wind.turbulence_ned_mps)
-        tail = (self.t0, self.dt, self._x, self._thr, self._defl, self._rpm, self._oot,
-                self._cmd_t, self._cmd_s, self.actuator_fault, self.rigid_body.kernel_args(),
-                self.engines.kernel_args(), self.engines.rotor_momentum_per_radps,
-                self.variation, self.actuators.kernel_args(), self.tables.kernel_tables,
-                self.tables._w_mean, self.tables._w_diff, 1.0 / self.tables.density_kgpm3,
-                self.origin_altitude_m, ground, wind_p, wind_s)
+        wp = self.wind.params
+        plant = self.kernel_plant()
+        vehicles = VehicleArrays(
+            x=self._x, throttle=self._thr, deflection_rad=self._defl, rpm=self._rpm,
+            out_of_table=self._oot, cmd_throttle=self._cmd_t, cmd_surfaces_rad=self._cmd_s,
+            actuator_fault=self.actuator_fault, variation=self.variation)
+        wind = self.wind.kernel_args()
         if self.parallel:
             chunks = min(self.n, 4 * nb.get_num_threads())
             result = np.zeros((chunks, 4), dtype=np.int64)
-            kernel = compiled_entry(_run_parallel, (chunks, 0, 0, *tail, self._no_log, 0,
-                                                    result))
+            data = KernelData(self.t0, vehicles, wind, plant, None, self._no_log)
+            kernel = compiled_entry(_run_parallel, (chunks, 0, 0, 0, data, result))
             held = None
         else:  # the arguments held on the compiled side: one object to unbox per call
-            result = None
-            held = make_kernel_args(*tail, self._no_log)
+            result = data = None
+            held = make_kernel_args(self.t0, vehicles, wind, plant, self._no_log)
             kernel = compiled_entry(run_kernel_args, (0, 0, held, 0))
             self._set_logs = compiled_entry(set_kernel_logs, (held, self._no_log))
             self._held_logs = self._no_log
-        self._call = c = (self._x, wp, kernel, tail, result, held)
+        self._call = c = (self._x, wp, kernel, data, result, held)
         return c
 
     def _advance(self, n_steps: int) -> None:
@@ -378,7 +385,7 @@ class Simulator:
         c = self._call
         if c is None or c[0] is not self._x or c[1] is not self.wind.params:
             c = self._kernel_call()
-        kernel, tail, result, held = c[2], c[3], c[4], c[5]
+        kernel, data, result, held = c[2], c[3], c[4], c[5]
         sensing, log = self._sensors is not None, self._log
         recording = self.record or sensing
         done = 0
@@ -387,7 +394,7 @@ class Simulator:
                 (self._no_log, 0, n_steps - done)
             x_before = self._x.copy() if sensing else None
             if self.parallel:
-                kernel(len(result), k, self.steps, *tail, logs, row0, result)
+                kernel(len(result), k, self.steps, row0, data._replace(logs=logs), result)
                 bad = np.flatnonzero(result[:, 1] >= 0)
                 c = bad[np.argmin(result[bad, 0])] if len(bad) else 0
                 steps, bad_i, bad_j = (int(v) for v in result[c, :3])
@@ -400,8 +407,8 @@ class Simulator:
                 steps, bad_i, bad_j, worst = kernel(k, self.steps, held, row0)
             log.commit(steps)
             if sensing:
-                self._update_sensors(x_before, logs[1][row0:row0 + steps],
-                                     logs[9][row0:row0 + steps])
+                self._update_sensors(x_before, logs.state[row0:row0 + steps],
+                                     logs.wind_ned_mps[row0:row0 + steps])
             self.steps += steps
             done += steps
             if bad_i >= 0:

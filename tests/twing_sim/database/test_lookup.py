@@ -20,7 +20,9 @@ import xarray as xr
 from twing_sim.database.lookup import (
     PARALLEL_MIN_BATCH,
     RATE_CASES,
+    AeroLoads,
     AeroTables,
+    LookupInputs,
     flight_condition,
     lookup_kernel,
     lookup_kernel_into,
@@ -186,8 +188,9 @@ def _kernel(tables, V, a, b, t, pqr=None, tdiff=None, defl=None, ratio=None, cou
     defl = np.zeros((n, nc)) if defl is None else np.ascontiguousarray(defl, float).reshape(n, nc)
     ratio = np.ones(n) if ratio is None else np.full(n, ratio, float)
     counter = np.zeros(n, np.int64) if counter is None else counter
-    f, m, rpm, pw = lookup_kernel(tables.kernel_tables, V, a, b, t, *np.ascontiguousarray(pqr.T),
-                                  defl, tdiff, ratio, counter)
+    f, m, rpm, pw = lookup_kernel(tables.kernel_tables,
+                                  LookupInputs(V, a, b, t, *np.ascontiguousarray(pqr.T), tdiff,
+                                               ratio, defl), counter)
     return f, m, rpm, pw, counter
 
 
@@ -458,8 +461,9 @@ def test_batch_equals_loop_bit_for_bit(lin):
     V, a, b = flight_condition(vel)
     td = th[:, 1] - th[:, 0]
     ratio, cnt = rho / 1.225, np.zeros(n, np.int64)
-    f, m, rpm, pw = lookup_kernel(tab.kernel_tables, V, a, b, th.mean(1),
-                                  *np.ascontiguousarray(om.T), de, td, ratio, cnt)
+    f, m, rpm, pw = lookup_kernel(tab.kernel_tables,
+                                  LookupInputs(V, a, b, th.mean(1), *np.ascontiguousarray(om.T),
+                                               td, ratio, de), cnt)
     assert np.array_equal(f, batch.force_body_N) and np.array_equal(m, batch.moment_body_Nm)
     assert np.array_equal(pw, batch.power_W) and np.array_equal(rpm, batch.rpm)
 
@@ -477,16 +481,13 @@ def test_parallel_batch_equals_serial_bit_for_bit(lin):
     for k in range(5):
         assert np.array_equal(np.concatenate([s[k] for s in serial]), batch[k])
     V, a, b = flight_condition(vel)
-    args = (V, a, b, th.mean(1), *np.ascontiguousarray(om.T), de, th[:, 1] - th[:, 0],
-            np.full(n, 1.0 / 1.225))
-    outs = [[np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2)), np.empty((n, 2))]
-            for _ in range(2)]
-    counters = np.zeros(n, np.int64), np.zeros(n, np.int64)
-    lookup_kernel_into(tab.kernel_tables, *args, counters[0], *outs[0])
-    lookup_kernel_parallel_into(tab.kernel_tables, *args, counters[1], *outs[1])
-    assert np.array_equal(counters[0], counters[1]) and np.array_equal(counters[0],
-                                                                       batch.out_of_table)
-    for x, y, z in zip(outs[0], outs[1], batch[:4], strict=True):
+    inputs = LookupInputs(V, a, b, th.mean(1), *np.ascontiguousarray(om.T),
+                          th[:, 1] - th[:, 0], np.full(n, 1.0 / 1.225), de)
+    outs = [AeroLoads(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2)), np.empty((n, 2)),
+                      np.zeros(n, np.int64)) for _ in range(2)]
+    lookup_kernel_into(tab.kernel_tables, inputs, outs[0])
+    lookup_kernel_parallel_into(tab.kernel_tables, inputs, outs[1])
+    for x, y, z in zip(outs[0], outs[1], batch, strict=True):
         assert np.array_equal(x, y) and np.array_equal(x, z)
 
 
@@ -504,25 +505,25 @@ def test_forces_rejects_bad_shapes(lin):
 
 
 @nb.njit(cache=True)
-def _from_compiled_code(tables, V, a, b, t, defl, out_f, out_m, rpm, pw, counter):
+def _from_compiled_code(tables, V, a, b, t, defl, out):
     z = np.zeros_like(V)
     one = np.ones_like(V)
+    inputs = LookupInputs(V, a, b, t, z, z, z, z, one, defl)
     for _ in range(3):
-        lookup_kernel_into(tables, V, a, b, t, z, z, z, defl, z, one, counter, out_f, out_m, rpm,
-                           pw)
-    return lookup_kernel(tables, V, a, b, t, z, z, z, defl, z, one, counter)
+        lookup_kernel_into(tables, inputs, out)
+    return lookup_kernel(tables, inputs, out.out_of_table)
 
 
 def test_kernel_callable_from_njit(lin):
     tab, _ = lin
     V, a, b, t = (np.array([x]) for x in (5.0, 0.2, 0.1, 2.0))  # throttle clamped
     defl = np.zeros((1, 4))
-    bufs = np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 2)), np.empty((1, 2))
-    counter = np.zeros(1, np.int64)
-    f, m, rpm, pw = _from_compiled_code(tab.kernel_tables, V, a, b, t, defl, *bufs, counter)
+    out = AeroLoads(np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 2)), np.empty((1, 2)),
+                    np.zeros(1, np.int64))
+    f, m, rpm, pw = _from_compiled_code(tab.kernel_tables, V, a, b, t, defl, out)
     ref = _kernel(tab, V, a, b, t)
-    assert np.array_equal(f, ref[0]) and np.array_equal(bufs[0], ref[0])
-    assert counter[0] == 4
+    assert np.array_equal(f, ref[0]) and np.array_equal(out.force_body_N, ref[0])
+    assert out.out_of_table[0] == 4
 
 
 def test_reads_the_builders_test_database():

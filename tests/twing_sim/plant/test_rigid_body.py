@@ -254,3 +254,13 @@ def test_quaternion_helpers():
         qa = Q.quat_from_axis_angle(axis, np.pi)
         np.testing.assert_allclose(np.abs(Q.quat_from_matrix(Q.quat_to_matrix(qa))), np.abs(qa),
                                    atol=1e-15)
+
+
+def test_compiled_rotation_entries_equal_quat_to_matrix():
+    """The one compiled R(q) (``rotation_entries``, inlined in the kernels) is the numpy
+    ``quat_to_matrix`` bit for bit, and orthonormal."""
+    rng = np.random.default_rng(3)
+    for q in Q.quat_normalize(rng.normal(size=(20, 4))):
+        r = np.array(Q.rotation_entries(*q)).reshape(3, 3)
+        assert np.array_equal(r, Q.quat_to_matrix(q))
+        np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-14)

@@ -1,0 +1,157 @@
+"""The compiled step's named records (issue 16 item 3): every record is built by name, has no
+defaults (a missing field fails loudly instead of shifting the others), the models'
+``kernel_args()`` fill each field from the model attribute of the same name, the stage
+derivative through the records equals the numpy chain of the same models, and a fixed run
+reproduces the figures of the positional-argument kernel it replaced."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twing_sim.database import cache as aero_cache
+from twing_sim.database.lookup import (
+    BodyAirInputs,
+    LookupInputs,
+    LookupPoint,
+    LookupScratch,
+    LookupTables,
+    TableGrid,
+)
+from twing_sim.plant.actuators import ActuatorKernel
+from twing_sim.plant.atmosphere import isa
+from twing_sim.plant.engine import EngineKernel, rotor_momentum
+from twing_sim.plant.ground import BodyMotion, GroundKernel, ground_contact
+from twing_sim.plant.quaternion import quat_to_matrix
+from twing_sim.plant.rigid_body import BodyLoads, RigidBodyKernel, state_derivative
+from twing_sim.plant.wind import Gust, WindKernel, WindKernelParams, WindKernelState, WindParams
+from twing_sim.sim.kernel import (
+    KernelData,
+    PlantParams,
+    Scratch,
+    StageInputs,
+    VehicleArrays,
+    _stage_loads,
+    make_scratch,
+)
+from twing_sim.sim.log import LogBlock
+from twing_sim.sim.simulator import Commands, Simulator
+
+RECORDS = (PlantParams, VehicleArrays, StageInputs, Scratch, KernelData, LogBlock, GroundKernel,
+           BodyMotion, WindKernelParams, WindKernelState, WindKernel, RigidBodyKernel, BodyLoads,
+           EngineKernel, ActuatorKernel, LookupTables, TableGrid, LookupInputs, LookupPoint,
+           LookupScratch, BodyAirInputs)
+
+
+@pytest.fixture(scope="module")
+def database():
+    return aero_cache.test_database()
+
+
+@pytest.mark.parametrize("record", RECORDS, ids=lambda r: r.__name__)
+def test_a_record_missing_a_field_fails(record):
+    """No field has a default: a record built without one raises, it cannot run the kernel
+    with the remaining values in shifted places."""
+    assert not record._field_defaults
+    with pytest.raises(TypeError):
+        record(*range(len(record._fields) - 1))
+
+
+def test_kernel_args_fill_fields_from_the_same_named_attributes(database):
+    sim = Simulator.from_vehicle("twing", database=database, seed=1, record=False)
+    wind = WindParams.from_config(speed_mps=2.0, direction_from_deg=10.0, batch=1)
+    models = ((sim.rigid_body, RigidBodyKernel), (sim.engines, EngineKernel),
+              (sim.actuators, ActuatorKernel), (sim.ground, GroundKernel),
+              (wind, WindKernelParams))
+    for model, record in models:
+        args = model.kernel_args()
+        assert type(args) is record
+        for name in record._fields:
+            if name == "ground_z_ned_m" and record is WindKernelParams:
+                assert args.ground_z_ned_m == 0.0
+                continue
+            assert np.array_equal(getattr(args, name), getattr(model, name)), name
+    plant = sim.kernel_plant()
+    assert plant.tables is sim.tables.kernel_tables and plant.dt_s == sim.dt
+    assert plant.ground_substeps == sim.ground_substeps
+
+
+def test_stage_loads_equal_the_numpy_chain_of_the_models(database):
+    """``_stage_loads`` (the derivative trim and the RK4 stages evaluate) against the numpy
+    wrappers of the same models: aero lookup at R^T (v - wind) and the ISA density ratio,
+    ground contact, rotor momentum, the variation (aero scale, mass scale, CG offset) and the
+    rigid-body derivative. One vehicle in the air, one on its feet."""
+    sim = Simulator.from_vehicle("twing", batch=2, database=database, seed=[1, 2], record=False,
+                                 origin_altitude_m=500.0)
+    sim.set_variation(mass_scale=[1.0, 1.2], aero_scale=[1.0, 0.9],
+                      cg_offset_m=[[0.0, 0.0, 0.0], [0.01, -0.005, 0.02]])
+    x = np.array([sim.standing_state(), sim.standing_state()])
+    x[0, 2] -= 30.0
+    x[:, 3:6] = [[4.0, -1.0, 0.5], [0.2, 0.1, 0.05]]
+    x[:, 10:13] = [[0.3, -0.2, 0.1], [0.05, 0.1, -0.02]]
+    wind = np.array([[1.0, 2.0, -0.3], [0.0, -1.0, 0.0]])
+    thr = np.array([[0.6, 0.55], [0.3, 0.35]])
+    defl = np.array([[0.05, -0.05, 0.1, -0.02], [0.0, 0.1, -0.1, 0.0]])
+    plant = sim.kernel_plant()
+    w_mean, w_diff = plant.tables.throttle_mean_weights, plant.tables.throttle_diff_weights
+    rpm, oot = np.zeros((2, sim.n_prop)), np.zeros(2, np.int64)
+    inputs = StageInputs(thr @ w_mean, thr @ w_diff, defl, sim.variation, rpm, oot)
+    k = np.empty((2, 13))
+    _stage_loads(x, wind, inputs, plant, make_scratch(2, sim.n_prop, sim.ground.n_feet), k)
+
+    vb = np.einsum("nji,nj->ni", quat_to_matrix(x[:, 6:10]), x[:, 3:6] - wind)
+    rho = isa(500.0 - x[:, 2], geometric=True).density_kgpm3
+    aero = sim.tables.forces(vb, x[:, 10:13], thr, defl, density_kgpm3=rho)
+    contact = ground_contact(sim.ground, x[:, 0:3], x[:, 3:6], x[:, 6:10], x[:, 10:13])
+    assert np.all(contact.force_body_N[0] == 0.0) and np.any(contact.force_body_N[1] != 0.0)
+    a, s, d = np.array([1.0, 0.9]), np.array([1.0, 1.2]), sim.variation[:, 2:5]
+    fa = a[:, None] * aero.force_body_N
+    force = (fa + contact.force_body_N) / s[:, None]
+    moment = (a[:, None] * aero.moment_body_Nm - np.cross(d, fa)
+              + contact.moment_body_Nm) / s[:, None]
+    h = rotor_momentum(aero.rpm, sim.engines) / s[:, None]
+    ref = state_derivative(x, force, moment, sim.rigid_body, h)
+    np.testing.assert_allclose(k, ref, rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(rpm, aero.rpm, rtol=1e-13)
+    assert np.array_equal(oot, aero.out_of_table)
+
+
+# Final states of a fixed run (wind, gust, moderate turbulence, feet near the ground, variation,
+# sensors) from the kernel before its arguments became named records (commit 97f05ba).
+SINGLE_X = [0.012450038399048515, 0.022686819516631544, -0.6236119368695591,
+            -0.020073773622186614, 0.10113979293916607, -0.08195590689799011, 0.7083963635146062,
+            0.01853387267176618, 0.7054658514444483, -0.012207381735179882, 0.21717843661688396,
+            -0.08720718396897387, 0.047213408441767114]
+BATCH_X = [[0.058271141296108414, 0.09977939043739596, -0.6336220599432413,
+            0.28451514368019104, 0.43178786136766484, -0.15589621464243922, 0.6969808305620263,
+            0.015803851439938496, 0.7163933438104104, -0.02735940519952201, 0.26977854399928125,
+            0.15157160307903503, -0.0974529477827896],
+           [0.1820291647054039, 0.04507416518283446, -0.6434761871897556, 0.642812552549818,
+            0.1590709844658664, -0.09541965521106659, 0.7490904950721018, 0.03470356316595256,
+            0.6604060884908396, -0.03902423837116645, 0.3763303807479904, -0.4396340784441924,
+            -0.044214663073882415],
+           [0.030935565698858334, 0.06209708354702748, -0.7412724872724265, 0.2709480074866891,
+            0.38254094153420626, -0.6554710323718665, 0.7505488990659206, 0.07480481223399078,
+            0.6565625899139208, 0.0024810689423857444, 0.3931739353076859, -0.6328398090453367,
+            0.48920894447982965]]
+
+
+@pytest.mark.parametrize("batch, parallel", [(None, None), (3, False), (3, True)])
+def test_run_reproduces_the_positional_kernel(database, batch, parallel):
+    n = 1 if batch is None else batch
+    wind = WindParams.from_config(speed_mps=4.0, direction_from_deg=250.0, turbulence="moderate",
+                                  gusts=[Gust(0.2, 0.4, (1.0, -2.0, 0.5))], batch=n)
+    sim = Simulator.from_vehicle("twing", batch=batch, dt=0.004, seed=7, database=database,
+                                 wind=wind, parallel=parallel, sensors=True)
+    if batch:
+        sim.set_variation(mass_scale=[1.0, 1.1, 0.9], aero_scale=[1.0, 0.95, 1.05],
+                          cg_offset_m=[[0, 0, 0], [0.01, -0.01, 0.0], [0.0, 0.02, 0.01]])
+    cmd = Commands(throttle=[0.62, 0.6], surfaces_rad=(0.05, -0.05, 0.03, -0.03))
+    sim.run(150, cmd)
+    for _ in range(20):
+        sim.step(cmd)
+    log = sim.log()
+    # exact on the machine that recorded them; the tolerance allows another libm's last bits
+    np.testing.assert_allclose(sim.state_array, [SINGLE_X] if batch is None else BATCH_X,
+                               rtol=1e-9, atol=1e-12)
+    assert int(log["out_of_table"].sum()) == (528 if batch is None else 3216)
