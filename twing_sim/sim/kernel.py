@@ -31,7 +31,8 @@ time, ``VehicleArrays``, the ``WindKernel``, ``PlantParams``, ``Scratch``, ``Log
 ``PlantParams`` holds each model's ``kernel_args()`` record (rigid body, engine, actuators,
 ground) and the database's ``LookupTables``. A new parameter is a field of its record and the
 line that reads it. The stage derivative ``_stage_loads(xs, wind, inputs, plant, scratch, k)``
-is what trim and linearisation evaluate (``Simulator.kernel_plant()`` gives ``plant``).
+is what trim and linearisation evaluate (``Simulator.kernel_plant()`` gives ``plant``,
+``make_stage_scratch`` the scratch).
 """
 
 from __future__ import annotations
@@ -77,8 +78,9 @@ from twing_sim.plant.wind import WindKernel, wind_kernel, wind_rows
 from twing_sim.sim.log import LogBlock, log_rows
 
 __all__ = ["KERNEL_ARGS", "QUANTITIES", "REACH_ACCELERATION_MPS2", "KernelArgs", "KernelData",
-           "PlantParams", "Scratch", "StageInputs", "VehicleArrays", "compiled_entry",
-           "make_kernel_args", "make_scratch", "run_kernel_args", "set_kernel_logs"]
+           "LoadsScratch", "PlantParams", "Scratch", "StageInputs", "StageScratch", "VehicleArrays",
+           "compiled_entry", "make_kernel_args", "make_scratch", "make_stage_scratch",
+           "run_kernel_args", "set_kernel_logs"]
 
 QUANTITIES = tuple([f"position_ned_m[{k}]" for k in range(3)]
                    + [f"velocity_ned_mps[{k}]" for k in range(3)]
@@ -133,17 +135,23 @@ class StageInputs(NamedTuple):
     out_of_table: np.ndarray  # (N,) int64
 
 
-class Scratch(NamedTuple):
-    """The kernel's work arrays for N vehicles (``make_scratch``; contents not read before
-    written)."""
+class LoadsScratch(NamedTuple):
+    """``_loads_row``'s work arrays of N vehicles (a part of ``StageScratch``)."""
 
     aero_force: np.ndarray  # (N, 3) body, from the lookup
     aero_moment: np.ndarray  # (N, 3)
-    power: np.ndarray  # (N, n_prop)
     ground: ContactForces  # (N, 3), (N, 3), (N, n_feet, 3)
     body: BodyLoads  # total force, moment, rotor momentum (N, 3): the rigid body's inputs
-    lookup: LookupScratch
     rotation: np.ndarray  # (3, 3)
+
+
+class StageScratch(NamedTuple):
+    """Work arrays of a stage evaluation (``_stage_loads``) of N vehicles
+    (``make_stage_scratch``; contents not read before written)."""
+
+    loads: LoadsScratch
+    power: np.ndarray  # (N, n_prop)
+    lookup: LookupScratch
     V: np.ndarray  # (N,) the batched lookup's coordinates (``LookupInputs``)
     alpha: np.ndarray
     beta: np.ndarray
@@ -151,6 +159,13 @@ class Scratch(NamedTuple):
     q: np.ndarray
     r: np.ndarray
     density_ratio: np.ndarray
+
+
+class Scratch(NamedTuple):
+    """The kernel's work arrays for N vehicles (``make_scratch``; contents not read before
+    written)."""
+
+    stage: StageScratch
     throttle_mean: np.ndarray  # (N,)
     throttle_diff: np.ndarray  # (N,)
     t_s: np.ndarray  # (N,) time of the step's start
@@ -158,8 +173,8 @@ class Scratch(NamedTuple):
     k2: np.ndarray
     k3: np.ndarray
     k4: np.ndarray
-    stage: np.ndarray  # (N, 13) stage state
-    new: np.ndarray  # (N, 13) new state
+    x_stage: np.ndarray  # (N, 13) stage state
+    x_new: np.ndarray  # (N, 13) new state
     position0: np.ndarray  # (N, 3) NED at the step's start
     velocity0: np.ndarray  # (N, 3)
     wind: np.ndarray  # (N, 3) NED, held over the step
@@ -194,23 +209,23 @@ def _bad_column(x, i):
 
 
 @nb.njit(cache=True)
-def _may_touch(x, i, plant):
-    """True if a foot of vehicle i is in the ground or could reach it within a step."""
-    feet, dt = plant.ground.foot_position_body_m, plant.dt_s
+def _may_touch(x, i, feet, ground_z, foot_reach, dt):
+    """True if a foot of vehicle i (``feet`` (F, 3) body m from the CG, the farthest
+    ``foot_reach`` m) is in the ground (NED z ``ground_z``) or could reach it within ``dt``."""
     _, _, _, _, _, _, r20, r21, r22 = rotation_entries(x[i, 6], x[i, 7], x[i, 8], x[i, 9])
     low = -math.inf
     for j in range(feet.shape[0]):
         low = max(low, r20 * feet[j, 0] + r21 * feet[j, 1] + r22 * feet[j, 2])
-    speed = math.sqrt(x[i, 3] * x[i, 3] + x[i, 4] * x[i, 4] + x[i, 5] * x[i, 5]) \
-        + plant.foot_reach_m \
+    speed = math.sqrt(x[i, 3] * x[i, 3] + x[i, 4] * x[i, 4] + x[i, 5] * x[i, 5]) + foot_reach \
         * math.sqrt(x[i, 10] * x[i, 10] + x[i, 11] * x[i, 11] + x[i, 12] * x[i, 12])
     reach = speed * dt + 0.5 * REACH_ACCELERATION_MPS2 * dt * dt
-    return x[i, 2] + low + reach >= plant.ground.ground_z_ned_m
+    return x[i, 2] + low + reach >= ground_z
 
 
 @nb.njit(cache=True)
-def _air_data(xs, i, wind, plant):
-    """(V, alpha, beta, ISA density ratio) of vehicle i at the stage state ``xs[i]``."""
+def _air_data(xs, i, wind, origin_altitude_m, density_inv):
+    """(V, alpha, beta, ISA density ratio) of vehicle i at the stage state ``xs[i]`` (the NED
+    origin at ``origin_altitude_m``, the ratio to the density 1 / ``density_inv``)."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(xs[i, 6], xs[i, 7],
                                                                    xs[i, 8], xs[i, 9])
     ax, ay, az = xs[i, 3] - wind[i, 0], xs[i, 4] - wind[i, 1], xs[i, 5] - wind[i, 2]
@@ -219,30 +234,26 @@ def _air_data(xs, i, wind, plant):
     v = r01 * ax + r11 * ay + r21 * az
     w = r02 * ax + r12 * ay + r22 * az
     V, al, be = _flight_condition_one(u, v, w)
-    air = isa_point(geopotential_altitude_point(plant.origin_altitude_m - xs[i, 2]))
-    ratio = air.density_kgpm3 * plant.density_inv_m3pkg
+    air = isa_point(geopotential_altitude_point(origin_altitude_m - xs[i, 2]))
+    ratio = air.density_kgpm3 * density_inv
     return V, al, be, ratio
 
 
 @nb.njit(cache=True)
-def _aero_loads(inputs, scr):
-    """The lookup's output record: loads into the scratch, rpm and counter into ``inputs``."""
-    return AeroLoads(scr.aero_force, scr.aero_moment, inputs.rpm, scr.power,
-                     inputs.out_of_table)
-
-
-@nb.njit(cache=True)
-def _loads_row(xs, i, inputs, plant, scr, k):
-    """After the lookup (aero force / moment in ``scr``): ground contact, rotor momentum,
-    variation and the rigid-body derivative of vehicle i into ``k[i]`` (``variation``: see
-    ``Simulator.set_variation``)."""
-    fa, ma, fg, mg = scr.aero_force, scr.aero_moment, scr.ground.force_body_N, \
-        scr.ground.moment_body_Nm
-    ft, mt, h = scr.body.force_body_N, scr.body.moment_body_Nm, scr.body.rotor_momentum_body_Nms
+def _loads_row(xs, i, inputs, rigid_body, ground, rotor_momentum_per_radps, scr, k):
+    """After the lookup (aero force / moment in ``scr``, a ``LoadsScratch``): ground contact,
+    rotor momentum, variation and the rigid-body derivative of vehicle i into ``k[i]``
+    (``variation``: see ``Simulator.set_variation``). Takes the plant's records it uses, not
+    the whole ``PlantParams``: called per vehicle and stage, a narrow call costs less."""
+    # each record read once (a read of a record field takes references to its arrays)
+    contact, body = scr.ground, scr.body
+    fa, ma, fg, mg = scr.aero_force, scr.aero_moment, contact.force_body_N, \
+        contact.moment_body_Nm
+    ft, mt, h = body.force_body_N, body.moment_body_Nm, body.rotor_momentum_body_Nms
     contact_row(BodyMotion(xs[i, 2], xs[i, 3], xs[i, 4], xs[i, 5], xs[i, 6], xs[i, 7], xs[i, 8],
                            xs[i, 9], xs[i, 10], xs[i, 11], xs[i, 12]),
-                plant.ground, scr.rotation, i, scr.ground)
-    rotor_momentum_row(inputs.rpm, i, plant.engine.rotor_momentum_per_radps, h)
+                ground, scr.rotation, i, contact)
+    rotor_momentum_row(inputs.rpm, i, rotor_momentum_per_radps, h)
     var = inputs.variation
     a, s_inv, dx, dy, dz = var[i, 0], var[i, 1], var[i, 2], var[i, 3], var[i, 4]
     fx, fy, fz = a * fa[i, 0], a * fa[i, 1], a * fa[i, 2]
@@ -255,7 +266,7 @@ def _loads_row(xs, i, inputs, plant, scr, k):
     mt[i, 2] = (a * ma[i, 2] - (dx * fy - dy * fx) + mg[i, 2]) * s_inv
     for j in range(3):
         h[i, j] *= s_inv
-    _derivative_row(xs, i, scr.body, plant.rigid_body, k)
+    _derivative_row(xs, i, body, rigid_body, k)
 
 
 @nb.njit(cache=True)
@@ -263,13 +274,15 @@ def _stage_loads(xs, wind, inputs, plant, scr, k):
     """Derivatives of all vehicles at the stage states ``xs`` (N, 13) into ``k`` (N, 13),
     with the wind (N, 3) NED and ``inputs`` (a ``StageInputs``) held: air data per vehicle,
     one batched lookup, then ``_loads_row`` per vehicle. ``plant`` a ``PlantParams``, ``scr``
-    a ``Scratch`` of N vehicles."""
+    a ``StageScratch`` of N vehicles (``make_stage_scratch``)."""
     V, al, be, p, q, r, ratio = scr.V, scr.alpha, scr.beta, scr.p, scr.q, scr.r, \
         scr.density_ratio
     for i in range(xs.shape[0]):
-        V[i], al[i], be[i], ratio[i] = _air_data(xs, i, wind, plant)
+        V[i], al[i], be[i], ratio[i] = _air_data(xs, i, wind, plant.origin_altitude_m,
+                                                 plant.density_inv_m3pkg)
         p[i], q[i], r[i] = xs[i, 10], xs[i, 11], xs[i, 12]
-    out = _aero_loads(inputs, scr)
+    ls = scr.loads
+    out = AeroLoads(ls.aero_force, ls.aero_moment, inputs.rpm, scr.power, inputs.out_of_table)
     if xs.shape[0] == 1:  # as lookup_kernel_into, on the kernel's scratch (no allocation)
         pt = LookupPoint(V[0], al[0], be[0], inputs.throttle_mean[0], p[0], q[0], r[0],
                          inputs.throttle_diff[0], ratio[0])
@@ -279,37 +292,40 @@ def _stage_loads(xs, wind, inputs, plant, scr, k):
         lookup_kernel_into(plant.tables, LookupInputs(V, al, be, inputs.throttle_mean, p, q, r,
                                                       inputs.throttle_diff, ratio,
                                                       inputs.deflection_rad), out)
+    rb, ground, mom = plant.rigid_body, plant.ground, plant.engine.rotor_momentum_per_radps
     for i in range(xs.shape[0]):
-        _loads_row(xs, i, inputs, plant, scr, k)
+        _loads_row(xs, i, inputs, rb, ground, mom, ls, k)
 
 
 @nb.njit(cache=True)
 def _stage_loads_one(xs, i, wind, inputs, plant, scr, k):
     """``_stage_loads`` of vehicle i alone (its own lookup)."""
-    V, al, be, ratio = _air_data(xs, i, wind, plant)
+    V, al, be, ratio = _air_data(xs, i, wind, plant.origin_altitude_m, plant.density_inv_m3pkg)
     pt = LookupPoint(V, al, be, inputs.throttle_mean[i], xs[i, 10], xs[i, 11], xs[i, 12],
                      inputs.throttle_diff[i], ratio)
-    if _lookup_one(plant.tables, i, pt, inputs.deflection_rad, _aero_loads(inputs, scr),
-                   scr.lookup):
+    ls = scr.loads
+    out = AeroLoads(ls.aero_force, ls.aero_moment, inputs.rpm, scr.power, inputs.out_of_table)
+    if _lookup_one(plant.tables, i, pt, inputs.deflection_rad, out, scr.lookup):
         inputs.out_of_table[i] += 1
-    _loads_row(xs, i, inputs, plant, scr, k)
+    _loads_row(xs, i, inputs, plant.rigid_body, plant.ground,
+               plant.engine.rotor_momentum_per_radps, ls, k)
 
 
 @nb.njit(cache=True)
 def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
     """RK4 of vehicle i over a step in ``plant.ground_substeps`` sub-steps, from x[i] into
-    ``scr.new[i]``; the aero loads at the step's start go to log row ``row`` (when ``row``
+    ``scr.x_new[i]``; the aero loads at the step's start go to log row ``row`` (when ``row``
     >= 0). Returns the first bad column of a stage or of the new state, or -1."""
-    k1, xs, xn = scr.k1, scr.stage, scr.new
+    k1, xs, xn, st = scr.k1, scr.x_stage, scr.x_new, scr.stage
     ks = (scr.k1, scr.k2, scr.k3, scr.k4)
-    fa, ma = scr.aero_force, scr.aero_moment
+    fa, ma = st.loads.aero_force, st.loads.aero_moment
     n_sub = plant.ground_substeps
     h = plant.dt_s / n_sub
     half = 0.5 * h
     for j in range(STATE_SIZE):
         xn[i, j] = x[i, j]
     for sub in range(n_sub):
-        _stage_loads_one(xn, i, wind, inputs, plant, scr, k1)
+        _stage_loads_one(xn, i, wind, inputs, plant, st, k1)
         if sub == 0 and row >= 0:
             for j in range(3):
                 logs.aero_force_body_N[row, i, j] = fa[i, j]
@@ -319,7 +335,7 @@ def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
             bad = _bad_column(xs, i)
             if bad >= 0:
                 return bad
-            _stage_loads_one(xs, i, wind, inputs, plant, scr, ks[stage + 1])
+            _stage_loads_one(xs, i, wind, inputs, plant, st, ks[stage + 1])
         _combine_row(xn, k1, scr.k2, scr.k3, scr.k4, h, i, xn)
         bad = _bad_column(xn, i)
         if bad >= 0:
@@ -329,17 +345,25 @@ def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
 
 
 @nb.njit(cache=True)
+def make_stage_scratch(n, n_prop, n_feet):
+    """A ``StageScratch`` for ``n`` vehicles of ``n_prop`` propellers and ``n_feet`` feet."""
+    s3 = np.empty((7, n, 3))
+    s1 = np.empty((7, n))
+    loads = LoadsScratch(s3[0], s3[1], ContactForces(s3[2], s3[3], np.empty((n, n_feet, 3))),
+                         BodyLoads(s3[4], s3[5], s3[6]), np.empty((3, 3)))
+    return StageScratch(loads, np.empty((n, n_prop)), lookup_scratch(n_prop), s1[0], s1[1],
+                        s1[2], s1[3], s1[4], s1[5], s1[6])
+
+
+@nb.njit(cache=True)
 def make_scratch(n, n_prop, n_feet):
     """A ``Scratch`` for ``n`` vehicles of ``n_prop`` propellers and ``n_feet`` feet."""
-    s3 = np.empty((10, n, 3))
+    s3 = np.empty((3, n, 3))
     s13 = np.empty((6, n, STATE_SIZE))
-    s1 = np.empty((10, n))
-    return Scratch(s3[0], s3[1], np.empty((n, n_prop)),
-                   ContactForces(s3[2], s3[3], np.empty((n, n_feet, 3))),
-                   BodyLoads(s3[4], s3[5], s3[6]), lookup_scratch(n_prop), np.empty((3, 3)),
-                   s1[0], s1[1], s1[2], s1[3], s1[4], s1[5], s1[6], s1[7], s1[8], s1[9],
-                   s13[0], s13[1], s13[2], s13[3], s13[4], s13[5], s3[7], s3[8], s3[9],
-                   np.empty(n, np.int64), np.empty(n, np.bool_))
+    s1 = np.empty((3, n))
+    return Scratch(make_stage_scratch(n, n_prop, n_feet), s1[0], s1[1], s1[2], s13[0], s13[1],
+                   s13[2], s13[3], s13[4], s13[5], s3[0], s3[1], s3[2], np.empty(n, np.int64),
+                   np.empty(n, np.bool_))
 
 
 @nb.njit(cache=True)
@@ -385,9 +409,11 @@ def _run_kernel(n_steps, step0, row0, d):
     n, n_prop = x.shape[0], thr.shape[1]
     cursor, noise = wind.state.cursor, wind.state.noise
     recording = logs.t_s.shape[0] > 0
-    fa, ma = scr.aero_force, scr.aero_moment
-    k1, xs, xn = scr.k1, scr.stage, scr.new
+    st = scr.stage
+    fa, ma = st.loads.aero_force, st.loads.aero_moment
+    k1, xs, xn = scr.k1, scr.x_stage, scr.x_new
     ks = (scr.k1, scr.k2, scr.k3, scr.k4)
+    feet, ground_z = plant.ground.foot_position_body_m, plant.ground.ground_z_ned_m
     th, td, tv = scr.throttle_mean, scr.throttle_diff, scr.t_s
     pos0, vel0, wind_now, oot0, near = scr.position0, scr.velocity0, scr.wind, \
         scr.out_of_table0, scr.near
@@ -406,7 +432,7 @@ def _run_kernel(n_steps, step0, row0, d):
         for i in range(n):
             tv[i] = t_start
             oot0[i] = oot[i]
-            near[i] = n_sub > 1 and _may_touch(x, i, plant)
+            near[i] = n_sub > 1 and _may_touch(x, i, feet, ground_z, plant.foot_reach_m, dt)
             any_near |= near[i]
             for j in range(3):
                 pos0[i, j] = x[i, j]
@@ -421,7 +447,7 @@ def _run_kernel(n_steps, step0, row0, d):
                 b += w_diff[j] * thr[i, j]
             th[i], td[i] = a, b
         # one RK4 step of dt for all (the vehicles near the ground are redone below)
-        _stage_loads(x, wind_now, inputs, plant, scr, k1)
+        _stage_loads(x, wind_now, inputs, plant, st, k1)
         if recording:
             for i in range(n):
                 for j in range(3):
@@ -432,7 +458,7 @@ def _run_kernel(n_steps, step0, row0, d):
             i, j = _check_rows(xs, near)
             if i >= 0:
                 return s, i, j, worst
-            _stage_loads(xs, wind_now, inputs, plant, scr, ks[stage + 1])
+            _stage_loads(xs, wind_now, inputs, plant, st, ks[stage + 1])
         rk4_combine(x, k1, scr.k2, scr.k3, scr.k4, dt, xn)
         i, j = _check_rows(xn, near)
         if i >= 0:

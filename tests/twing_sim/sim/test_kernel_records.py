@@ -27,20 +27,22 @@ from twing_sim.plant.rigid_body import BodyLoads, RigidBodyKernel, state_derivat
 from twing_sim.plant.wind import Gust, WindKernel, WindKernelParams, WindKernelState, WindParams
 from twing_sim.sim.kernel import (
     KernelData,
+    LoadsScratch,
     PlantParams,
     Scratch,
     StageInputs,
+    StageScratch,
     VehicleArrays,
     _stage_loads,
-    make_scratch,
+    make_stage_scratch,
 )
 from twing_sim.sim.log import LogBlock
 from twing_sim.sim.simulator import Commands, Simulator
 
-RECORDS = (PlantParams, VehicleArrays, StageInputs, Scratch, KernelData, LogBlock, GroundKernel,
-           BodyMotion, WindKernelParams, WindKernelState, WindKernel, RigidBodyKernel, BodyLoads,
-           EngineKernel, ActuatorKernel, LookupTables, TableGrid, LookupInputs, LookupPoint,
-           LookupScratch, BodyAirInputs)
+RECORDS = (PlantParams, VehicleArrays, StageInputs, LoadsScratch, StageScratch, Scratch,
+           KernelData, LogBlock, GroundKernel, BodyMotion, WindKernelParams, WindKernelState,
+           WindKernel, RigidBodyKernel, BodyLoads, EngineKernel, ActuatorKernel, LookupTables,
+           TableGrid, LookupInputs, LookupPoint, LookupScratch, BodyAirInputs)
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +99,7 @@ def test_stage_loads_equal_the_numpy_chain_of_the_models(database):
     rpm, oot = np.zeros((2, sim.n_prop)), np.zeros(2, np.int64)
     inputs = StageInputs(thr @ w_mean, thr @ w_diff, defl, sim.variation, rpm, oot)
     k = np.empty((2, 13))
-    _stage_loads(x, wind, inputs, plant, make_scratch(2, sim.n_prop, sim.ground.n_feet), k)
+    _stage_loads(x, wind, inputs, plant, make_stage_scratch(2, sim.n_prop, sim.ground.n_feet), k)
 
     vb = np.einsum("nji,nj->ni", quat_to_matrix(x[:, 6:10]), x[:, 3:6] - wind)
     rho = isa(500.0 - x[:, 2], geometric=True).density_kgpm3
