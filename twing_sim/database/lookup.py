@@ -44,6 +44,8 @@ from typing import NamedTuple
 
 import numba as nb
 import numpy as np
+from numba import types as nb_types
+from numba.experimental import structref
 
 from twing_sim.database.record_box import RecordBox
 from twing_sim.database.simd import WIDTH, weighted_rows8
@@ -137,19 +139,26 @@ class TableGrid(NamedTuple):
     first_row: int
 
 
-class LookupTables(NamedTuple):
-    """The database as the compiled lookup takes it (``AeroTables.kernel_tables``): both
-    regimes' grids, the packed node rows (low, then high; layout at ``_C_PROP``), the
-    deflection axis (rad), the propeller count and the throttle mixing weights (mean
-    throttle = sum w_mean throttle, throttle_diff = sum w_diff throttle)."""
+@structref.register
+class LookupTablesType(nb_types.StructRef):
+    """numba type of ``LookupTables`` (fields: ``LOOKUP_TABLES_FIELDS``)."""
 
-    low: TableGrid
-    high: TableGrid
-    rows: np.ndarray
-    deflection_rad: np.ndarray
-    n_prop: int
-    throttle_mean_weights: np.ndarray
-    throttle_diff_weights: np.ndarray
+    def preprocess_fields(self, fields):
+        return tuple((name, nb_types.unliteral(typ)) for name, typ in fields)
+
+
+class LookupTables(structref.StructRefProxy):
+    """The database as the compiled lookup takes it (``AeroTables.kernel_tables``): ``low``,
+    ``high`` (``TableGrid``), ``rows`` (the packed node rows, low then high; layout at
+    ``_C_PROP``), ``deflection_rad``, ``n_prop`` and the throttle mixing weights
+    ``throttle_mean_weights``, ``throttle_diff_weights`` (mean throttle = sum w_mean
+    throttle, throttle_diff = sum w_diff throttle). A structref: one reference however many
+    arrays it holds (kernels take it at the cost of one pointer)."""
+
+
+LOOKUP_TABLES_FIELDS = ("low", "high", "rows", "deflection_rad", "n_prop",
+                        "throttle_mean_weights", "throttle_diff_weights")
+structref.define_proxy(LookupTables, LookupTablesType, list(LOOKUP_TABLES_FIELDS))
 
 
 class LookupPoint(NamedTuple):
@@ -463,6 +472,8 @@ class AeroTables:
     density_kgpm3: float
     attrs: Mapping[str, object]
     kernel_tables: LookupTables
+    throttle_mean_weights: np.ndarray  # (n_prop,): mean throttle = w . throttle
+    throttle_diff_weights: np.ndarray  # (n_prop,): throttle_diff = w . throttle
 
     @property
     def V_top_low_mps(self) -> float:
@@ -543,12 +554,14 @@ class AeroTables:
         rows = _padded_rows([data["low"], data["high"]])  # the kernels read this one array
         first_high = data["low"].shape[0]
         data = {"low": rows[:first_high], "high": rows[first_high:]}
-        tables = LookupTables(TableGrid(*axes["low"], 0), TableGrid(*axes["high"], first_high),
-                              rows, defl, len(props), _ro(w_mean), _ro(w_diff))
+        fields = dict(low=TableGrid(*axes["low"], 0), high=TableGrid(*axes["high"], first_high),
+                      rows=rows, deflection_rad=defl, n_prop=len(props),
+                      throttle_mean_weights=_ro(w_mean), throttle_diff_weights=_ro(w_diff))
+        tables = LookupTables(*(fields[name] for name in LOOKUP_TABLES_FIELDS))
         attrs = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in at.items()}
         mp = types.MappingProxyType
         return cls(controls, props, _ro(prop_y), defl, mp(axes), mp(data), rho0, mp(attrs),
-                   tables)
+                   tables, fields["throttle_mean_weights"], fields["throttle_diff_weights"])
 
     @staticmethod
     def _pack(ds, reg, check):

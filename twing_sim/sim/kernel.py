@@ -30,9 +30,12 @@ attribute access, at no cost at run time), not positional arguments: ``KernelDat
 time, ``VehicleArrays``, the ``WindKernel``, ``PlantParams``, ``Scratch``, ``LogBlock``);
 ``PlantParams`` holds each model's ``kernel_args()`` record (rigid body, engine, actuators,
 ground) and the database's ``LookupTables``. A new parameter is a field of its record and the
-line that reads it. The stage derivative ``_stage_loads(xs, wind, inputs, plant, scratch, k)``
-is what trim and linearisation evaluate (``Simulator.kernel_plant()`` gives ``plant``,
-``make_stage_scratch`` the scratch).
+line that reads it. The two big read-only records, ``PlantParams`` and ``LookupTables``, are
+structrefs: numba passes a tuple by its members (a reference count per array and call, and a
+type that grows every signature), a structref as one reference, which keeps the step and its
+compile time as they were with positional arguments. The stage derivative
+``_stage_loads(xs, wind, inputs, plant, scratch, k)`` is what trim and linearisation
+evaluate (``Simulator.kernel_plant()`` gives ``plant``, ``make_stage_scratch`` the scratch).
 """
 
 from __future__ import annotations
@@ -50,23 +53,21 @@ from twing_sim.database.lookup import (
     LookupInputs,
     LookupPoint,
     LookupScratch,
-    LookupTables,
     _flight_condition_one,
     _lookup_one,
     lookup_kernel_into,
     lookup_scratch,
 )
 from twing_sim.database.record_box import RecordBox
-from twing_sim.plant.actuators import ActuatorKernel, actuator_step
+from twing_sim.plant.actuators import actuator_step
 from twing_sim.plant.atmosphere import geopotential_altitude_point, isa_point
-from twing_sim.plant.engine import EngineKernel, rotor_momentum_row, throttle_lag_step
-from twing_sim.plant.ground import BodyMotion, ContactForces, GroundKernel, contact_row
+from twing_sim.plant.engine import rotor_momentum_row, throttle_lag_step
+from twing_sim.plant.ground import BodyMotion, ContactForces, contact_row
 from twing_sim.plant.quaternion import rotation_entries
 from twing_sim.plant.rigid_body import (
     I_QUAT,
     STATE_SIZE,
     BodyLoads,
-    RigidBodyKernel,
     _combine_row,
     _derivative_row,
     _normalize_row,
@@ -94,19 +95,27 @@ REACH_ACCELERATION_MPS2 = 3.0 * 9.80665
 
 
 # ----------------------------------------------------------------------------- records
-class PlantParams(NamedTuple):
-    """What stays the same over a run: the models' kernel records, the database, the step."""
+@structref.register
+class PlantParamsType(types.StructRef):
+    """numba type of ``PlantParams`` (fields: ``PLANT_PARAMS_FIELDS``)."""
 
-    rigid_body: RigidBodyKernel
-    engine: EngineKernel  # its rotor_momentum_per_radps gives the gyroscopic h
-    actuators: ActuatorKernel
-    ground: GroundKernel
-    tables: LookupTables
-    density_inv_m3pkg: float  # 1 / the database's density
-    origin_altitude_m: float  # altitude of the NED origin (ISA density)
-    dt_s: float
-    ground_substeps: int  # RK4 sub-steps of a vehicle near the ground
-    foot_reach_m: float  # the largest |foot position| from the CG
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class PlantParams(structref.StructRefProxy):
+    """What stays the same over a run (``Simulator.kernel_plant``): the models' kernel
+    records ``rigid_body``, ``engine`` (its rotor_momentum_per_radps gives the gyroscopic h),
+    ``actuators``, ``ground``; the database's ``tables``; ``density_inv_m3pkg`` (1 / the
+    database's density), ``origin_altitude_m`` (the NED origin, ISA density), ``dt_s``,
+    ``ground_substeps`` (RK4 sub-steps near the ground) and ``foot_reach_m`` (the largest
+    |foot position| from the CG). A structref: one reference for all of it."""
+
+
+PLANT_PARAMS_FIELDS = ("rigid_body", "engine", "actuators", "ground", "tables",
+                       "density_inv_m3pkg", "origin_altitude_m", "dt_s", "ground_substeps",
+                       "foot_reach_m")
+structref.define_proxy(PlantParams, PlantParamsType, list(PLANT_PARAMS_FIELDS))
 
 
 class VehicleArrays(NamedTuple):

@@ -74,6 +74,7 @@ from twing_sim.plant.rigid_body import I_QUAT, STATE_SIZE, RigidBodyParams, norm
 from twing_sim.plant.sensors import SensorParams, SensorReadings, Sensors
 from twing_sim.plant.wind import Wind, WindParams
 from twing_sim.sim.kernel import (
+    PLANT_PARAMS_FIELDS,
     QUANTITIES,
     KernelData,
     PlantParams,
@@ -340,14 +341,15 @@ class Simulator:
         """The compiled step's ``PlantParams`` record (the models' kernel records, the
         database, dt): what ``kernel._stage_loads`` takes to evaluate the derivatives."""
         gp = self.ground
-        return PlantParams(
+        fields = dict(
             rigid_body=self.rigid_body.kernel_args(), engine=self.engines.kernel_args(),
             actuators=self.actuators.kernel_args(), ground=gp.kernel_args(),
             tables=self.tables.kernel_tables,
             density_inv_m3pkg=1.0 / self.tables.density_kgpm3,
             origin_altitude_m=self.origin_altitude_m, dt_s=self.dt,
-            ground_substeps=self.ground_substeps,
+            ground_substeps=int(self.ground_substeps),
             foot_reach_m=float(np.max(np.linalg.norm(gp.foot_position_body_m, axis=1))))
+        return PlantParams(*(fields[name] for name in PLANT_PARAMS_FIELDS))
 
     def _kernel_call(self) -> tuple:
         """(x, wind params, kernel entry, its ``KernelData`` (parallel), result array

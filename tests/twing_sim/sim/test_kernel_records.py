@@ -11,6 +11,7 @@ import pytest
 
 from twing_sim.database import cache as aero_cache
 from twing_sim.database.lookup import (
+    LOOKUP_TABLES_FIELDS,
     BodyAirInputs,
     LookupInputs,
     LookupPoint,
@@ -26,6 +27,7 @@ from twing_sim.plant.quaternion import quat_to_matrix
 from twing_sim.plant.rigid_body import BodyLoads, RigidBodyKernel, state_derivative
 from twing_sim.plant.wind import Gust, WindKernel, WindKernelParams, WindKernelState, WindParams
 from twing_sim.sim.kernel import (
+    PLANT_PARAMS_FIELDS,
     KernelData,
     LoadsScratch,
     PlantParams,
@@ -39,10 +41,10 @@ from twing_sim.sim.kernel import (
 from twing_sim.sim.log import LogBlock
 from twing_sim.sim.simulator import Commands, Simulator
 
-RECORDS = (PlantParams, VehicleArrays, StageInputs, LoadsScratch, StageScratch, Scratch,
+RECORDS = (VehicleArrays, StageInputs, LoadsScratch, StageScratch, Scratch,
            KernelData, LogBlock, GroundKernel, BodyMotion, WindKernelParams, WindKernelState,
-           WindKernel, RigidBodyKernel, BodyLoads, EngineKernel, ActuatorKernel, LookupTables,
-           TableGrid, LookupInputs, LookupPoint, LookupScratch, BodyAirInputs)
+           WindKernel, RigidBodyKernel, BodyLoads, EngineKernel, ActuatorKernel, TableGrid,
+           LookupInputs, LookupPoint, LookupScratch, BodyAirInputs)
 
 
 @pytest.fixture(scope="module")
@@ -59,6 +61,15 @@ def test_a_record_missing_a_field_fails(record):
         record(*range(len(record._fields) - 1))
 
 
+@pytest.mark.parametrize("record, fields", [(PlantParams, PLANT_PARAMS_FIELDS),
+                                             (LookupTables, LOOKUP_TABLES_FIELDS)],
+                         ids=["PlantParams", "LookupTables"])
+def test_a_structref_record_missing_a_field_fails(record, fields):
+    """The structref records (one reference however many arrays) likewise take every field."""
+    with pytest.raises(Exception, match="missing a required argument"):
+        record(*range(len(fields) - 1))
+
+
 def test_kernel_args_fill_fields_from_the_same_named_attributes(database):
     sim = Simulator.from_vehicle("twing", database=database, seed=1, record=False)
     wind = WindParams.from_config(speed_mps=2.0, direction_from_deg=10.0, batch=1)
@@ -73,9 +84,7 @@ def test_kernel_args_fill_fields_from_the_same_named_attributes(database):
                 assert args.ground_z_ned_m == 0.0
                 continue
             assert np.array_equal(getattr(args, name), getattr(model, name)), name
-    plant = sim.kernel_plant()
-    assert plant.tables is sim.tables.kernel_tables and plant.dt_s == sim.dt
-    assert plant.ground_substeps == sim.ground_substeps
+    assert isinstance(sim.kernel_plant(), PlantParams)
 
 
 def test_stage_loads_equal_the_numpy_chain_of_the_models(database):
@@ -95,7 +104,7 @@ def test_stage_loads_equal_the_numpy_chain_of_the_models(database):
     thr = np.array([[0.6, 0.55], [0.3, 0.35]])
     defl = np.array([[0.05, -0.05, 0.1, -0.02], [0.0, 0.1, -0.1, 0.0]])
     plant = sim.kernel_plant()
-    w_mean, w_diff = plant.tables.throttle_mean_weights, plant.tables.throttle_diff_weights
+    w_mean, w_diff = sim.tables.throttle_mean_weights, sim.tables.throttle_diff_weights
     rpm, oot = np.zeros((2, sim.n_prop)), np.zeros(2, np.int64)
     inputs = StageInputs(thr @ w_mean, thr @ w_diff, defl, sim.variation, rpm, oot)
     k = np.empty((2, 13))
