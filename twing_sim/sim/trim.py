@@ -42,7 +42,7 @@ from twing_sim.database.lookup import AeroTables
 from twing_sim.plant.engine import EngineParams
 from twing_sim.plant.quaternion import quat_from_axis_angle, quat_multiply, quat_to_matrix
 from twing_sim.plant.rigid_body import STATE_SIZE, RigidBodyParams
-from twing_sim.sim.kernel import KernelArgs, stage_derivative
+from twing_sim.sim.kernel import PlantParams, stage_derivative
 from twing_sim.sim.simulator import Simulator
 
 __all__ = ["ERROR_STATE_LABELS", "NOMINAL_VARIATION", "PlantModel", "TrimPoint",
@@ -100,7 +100,7 @@ class PlantModel:
     Build with ``from_simulator`` or ``from_parts``.
     """
 
-    stage_args: KernelArgs  # the Simulator's compiled parameters (``Simulator.stage_args``)
+    plant: PlantParams  # the Simulator's compiled parameters (``Simulator.kernel_plant``)
     tables: AeroTables
     rigid_body: RigidBodyParams
     engines: EngineParams
@@ -126,7 +126,7 @@ class PlantModel:
         controller assumes)."""
         limits = np.array([[a.min_rad, a.max_rad] for a in sim.vehicle.actuators])
         var = NOMINAL_VARIATION if nominal else sim.variation[0]
-        return cls(sim.stage_args(), sim.tables, sim.rigid_body, sim.engines,
+        return cls(sim.kernel_plant(), sim.tables, sim.rigid_body, sim.engines,
                    tuple(sim.vehicle.propeller_names), tuple(sim.vehicle.surface_names), limits,
                    sim.origin_altitude_m, var)
 
@@ -160,7 +160,7 @@ class PlantModel:
         wind = np.ascontiguousarray(np.broadcast_to(np.asarray(wind_ned_mps, dtype=np.float64),
                                                     (n, 3)))
         var = np.ascontiguousarray(np.broadcast_to(self.variation, (n, 5)))
-        out = stage_derivative(self.stage_args, x2, wind, thr, defl, var)[0]
+        out = stage_derivative(self.plant, x2, wind, thr, defl, var)[0]
         return out[0] if single else out
 
 
