@@ -495,7 +495,7 @@ class Simulator:
         with (``twing_sim.sim.trim.PlantModel``)."""
         c = self._kernel_call()
         held, tail = c[5], c[3]
-        return held if held is not None else make_kernel_args(*tail, self._no_log)
+        return held if held is not None else make_kernel_args(*tail, self._no_log)  # pyright: ignore[reportCallIssue]
 
     @property
     def state_array(self) -> np.ndarray:
