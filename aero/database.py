@@ -422,11 +422,36 @@ def build_database(geometry: AeroGeometry, envelope: Envelope, out: str | Path, 
                    task_size: int = 12, log: Callable[[str], None] | None = None) -> Path:
     """Solve ``envelope`` for ``geometry`` and write the database file ``out``.
 
-    ``attrs``: provenance attributes to store (``vehicle_name``, ``vehicle_hash``,
-    ``aero_hash``, ``envelope_toml``, ``envelope_hash``, ...). ``executor``: any
-    ``concurrent.futures.Executor`` (not shut down here); else ``workers`` spawned,
-    single-threaded processes (default ``os.cpu_count()``), so the data do not depend on the
-    worker count (BLAS thread counts change the last bits). Returns ``out``.
+    Parameters
+    ----------
+    geometry : AeroGeometry
+        The vehicle's aero geometry (``Vehicle.aero``).
+    envelope : Envelope
+        The flight conditions to solve (``aero.envelope``; the cache's envelope files).
+    out : str or Path
+        The NetCDF file to write (to a temporary name, renamed when complete).
+    grid : str
+        Panel grid: ``coarse``, ``medium``, ``fine`` or ``NxM`` per semispan.
+    attrs : dict or None
+        Provenance attributes to store (``vehicle_name``, ``aero_hash``, ``envelope_toml``,
+        ``envelope_hash``, ...).
+    executor : concurrent.futures.Executor or None
+        Where to solve (not shut down here; a ``dask.distributed`` client scales out); None:
+        ``workers`` spawned single-threaded processes (default ``os.cpu_count()``), so the
+        data do not depend on the worker count.
+    resume : bool
+        Continue from the checkpoints of an interrupted build of the same inputs.
+    progress : bool
+        Show a progress bar on stderr.
+    chunk_size, task_size : int
+        Conditions per checkpoint chunk and per task.
+    log : callable or None
+        Where log lines go (default: stderr).
+
+    Returns
+    -------
+    Path
+        ``out``.
     """
     log = log or (lambda message: print(f"twing-sim: {message}", file=sys.stderr, flush=True))
     out = Path(out)

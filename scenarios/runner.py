@@ -130,11 +130,33 @@ def _reference_object(sc: Scenario, t: float, state: State) -> Any:  # the contr
 def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | None = None,
                  progress=None, live=None, live_every_s: float = 10.0,
                  plant_options: dict | None = None) -> ScenarioResult:
-    """Run ``scenario`` (a Scenario, a shipped name or a file); ``database`` overrides the
-    cached database of the scenario's grid; ``seed`` the scenario's seed; ``progress(i, n)``
-    after each update; ``live(sim)`` every ``live_every_s`` of sim time and at the end (a
-    rerun ``LiveRecorder.record``); ``plant_options`` go to the Simulator (``mass_scale``,
-    ``aero_scale``, ... for robustness sweeps)."""
+    """Fly a scenario with its designed controller and judge it.
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path
+        A loaded scenario, a shipped scenario's name (``twing-sim scenarios``) or a file.
+    database : str, Path or None
+        An aero database file; None: the cached database of the scenario's grid.
+    seed : int or None
+        Overrides the scenario's seed.
+    progress : callable or None
+        ``progress(i, n)`` after each controller update.
+    live : callable or None
+        ``live(sim)`` every ``live_every_s`` of simulated time and at the end (e.g. a rerun
+        ``LiveRecorder.record``).
+    live_every_s : float
+        Simulated seconds between ``live`` calls.
+    plant_options : dict or None
+        Extra ``Simulator`` keywords (``mass_scale``, ``aero_scale``, ``cg_offset_m``, ...)
+        for robustness sweeps.
+
+    Returns
+    -------
+    ScenarioResult
+        ``passed``, the metrics against their limits, the simulator (with its log),
+        ``realtime_factor``.
+    """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     t_start = time.perf_counter()
     if database is None:

@@ -103,6 +103,39 @@ class Simulator:
     (mass and inertia together), ``aero_scale`` (the looked-up aero-propulsive loads),
     ``cg_offset_m`` (body FRD, m). The defaults leave the arithmetic bit for bit unchanged.
     Front ends that step every few microseconds use :meth:`step_arrays` / :attr:`state_array`.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle (``twing_sim.vehicle.load_vehicle``); its propeller and surface names must
+        be the database's.
+    tables : AeroTables
+        The aero database's lookup (``AeroTables.load(path)``).
+    batch : int or None
+        Number of vehicles; None: one, and no batch axis on ``State`` / ``Commands``.
+    dt : float
+        Step, s (default 0.004: 250 Hz).
+    seed : int, SeedSequence, sequence of them, or None
+        Random streams (turbulence, sensors); one per vehicle for a batch (docs/conventions).
+    wind : WindParams or None
+        Steady wind, gusts, turbulence (``twing_sim.plant.wind``); None: still air.
+    record : bool
+        Keep a flight log (:meth:`log`, :meth:`save_log`).
+    origin_altitude_m : float
+        Geopotential altitude of the NED origin, m (ISA density there).
+    ground_slip_speed_mps : float
+        Friction regularisation speed of the ground contact, m/s.
+    throttle_time_constant_s : float or None
+        Engine lag, s; None: the vehicle file's.
+    parallel : bool or None
+        Split the batch over the numba threads; None: from ``PARALLEL_MIN_BATCH`` vehicles on.
+    mass_scale, aero_scale : float or (N,) array
+        Per-vehicle variation (see above); 1: nominal.
+    cg_offset_m : (3,) or (N, 3) array
+        CG offset, body FRD, m.
+    sensors : bool or SensorParams
+        Simulate the IMU, barometer, magnetometer, GPS and airspeed sensors (True: the vehicle
+        file's ``[sensors]``).
     """
 
     def __init__(self, vehicle, tables: AeroTables, *, batch: int | None = None,
@@ -162,9 +195,20 @@ class Simulator:
     @classmethod
     def from_vehicle(cls, name_or_vehicle="twing", batch: int | None = None, dt: float = 0.004,
                      seed=None, database: str | Path | None = None, **options) -> Simulator:
-        """From a vehicle name, path or ``Vehicle``; ``database``: an aero database path
-        (default: the cached medium-grid database, built if missing). ``options``: see
-        ``Simulator`` (wind, record, origin_altitude_m, ground_slip_speed_mps, ...)."""
+        """A simulator of a shipped or file vehicle over its aero database.
+
+        Parameters
+        ----------
+        name_or_vehicle : str, Path or Vehicle
+            A shipped vehicle's name (``"twing"``), a vehicle file or a loaded ``Vehicle``.
+        batch, dt, seed
+            As for ``Simulator``.
+        database : str, Path or None
+            An aero database file; None: the cached medium-grid database of the vehicle
+            (built first if missing, ~1 min on 2 cores).
+        **options
+            The other keywords of ``Simulator`` (wind, record, origin_altitude_m, ...).
+        """
         from twing_sim.database import cache as aero_cache
         from twing_sim.vehicle.model import load_vehicle
 
