@@ -228,10 +228,14 @@ class SensorParams(NamedTuple):
 
 
 @numba.njit(cache=True)
-def _truth(s: int, i: int, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray,
-           omega: np.ndarray, alpha: np.ndarray, wind: np.ndarray, r: np.ndarray,
-           lever: np.ndarray, mag: np.ndarray, alt0: float, e: np.ndarray) -> float:
-    """Error-space truth of sensor ``s`` for vehicle ``i`` into e; returns the temperature."""
+def _truth(s: int, i: int, truth: SensorTruth, model: SensorParams, r: np.ndarray,
+           e: np.ndarray) -> float:
+    """Error-space truth of sensor ``s`` for vehicle ``i`` (``r``: its body-to-NED rotation)
+    into e; returns the temperature."""
+    pos, vel, acc = truth.position_ned_m, truth.velocity_ned_mps, truth.accel_ned_mps2
+    omega, alpha = truth.omega_body_radps, truth.angular_accel_body_radps2
+    wind = truth.wind_ned_mps
+    lever, mag, alt0 = model.imu_lever_m, model.magnetic_field_ned_T, model.home[2]
     if s == 0 or s == 2:
         if s == 0:
             v0, v1, v2 = acc[i, 0], acc[i, 1], acc[i, 2] - G0_MPS2
@@ -287,9 +291,9 @@ def sensors_reset_kernel(mask, truth: SensorTruth, model: SensorParams, state: S
     """Reset the vehicles in ``mask``: step counter 0, turn-on and initial Gauss-Markov biases
     (one row of ``noise`` per sensor), no pending (delayed) samples, the held reading set to
     the noise-free biased reading of the given state; returns the largest cursor."""
-    pos, vel, acc, quat, omega, alpha, wind = truth
-    const_std, gm_init_std, lever = model.const_std, model.gm_init_std, model.imu_lever_m
-    mag, home, scale = model.magnetic_field_ned_T, model.home, model.gps_scale
+    pos, quat = truth.position_ned_m, truth.quat_body_to_ned_wxyz
+    const_std, gm_init_std = model.const_std, model.gm_init_std
+    home, scale = model.home, model.gps_scale
     step, b_const, b_gm, q_count = state.step, state.b_const, state.b_gm, state.q_count
     held, fresh = state.held, state.fresh
     r = np.empty((3, 3))
@@ -303,7 +307,7 @@ def sensors_reset_kernel(mask, truth: SensorTruth, model: SensorParams, state: S
                 row = noise[i, s, cursor[i, s]]
                 cursor[i, s] += 1
                 d = _DIM[s]
-                temp = _truth(s, i, pos, vel, acc, omega, alpha, wind, r, lever, mag, home[2], e)
+                temp = _truth(s, i, truth, model, r, e)
                 for c in range(d):
                     b_const[i, s, c] = const_std[s] * row[c]
                     b_gm[i, s, c] = gm_init_std[s, c] * row[d + c] if _HAS_GM[s] else 0.0
@@ -325,10 +329,10 @@ def sensors_step_kernel(truth: SensorTruth, model: SensorParams, state: SensorSt
     (N, 6, C, 6), ``q_arrival`` (N, 6, C), ``q_head``, ``q_count`` (N, 6); C bounds the
     samples in flight). Reads at most one row of ``noise`` per sensor and vehicle; returns the
     largest cursor."""
-    pos, vel, acc, quat, omega, alpha, wind = truth
+    pos, quat = truth.position_ned_m, truth.quat_body_to_ned_wxyz
     ratio, latency_steps, white_std = model.ratio, model.latency_steps, model.white_std
-    gm_phi, gm_drive_std, lever = model.gm_phi, model.gm_drive_std, model.imu_lever_m
-    mag, home, scale = model.magnetic_field_ned_T, model.home, model.gps_scale
+    gm_phi, gm_drive_std = model.gm_phi, model.gm_drive_std
+    home, scale = model.home, model.gps_scale
     step, b_const, b_gm, q_val = state.step, state.b_const, state.b_gm, state.q_val
     q_arrival, q_head, q_count = state.q_arrival, state.q_head, state.q_count
     held, fresh = state.held, state.fresh
@@ -348,8 +352,7 @@ def sensors_step_kernel(truth: SensorTruth, model: SensorParams, state: SensorSt
                 row = noise[i, s, cursor[i, s]]
                 cursor[i, s] += 1
                 d = _DIM[s]
-                temp = _truth(s, i, pos, vel, acc, omega, alpha, wind, r, lever, mag, home[2],
-                              e)
+                temp = _truth(s, i, truth, model, r, e)
                 for c in range(d):
                     e[c] += b_const[i, s, c] + b_gm[i, s, c] + white_std[s, c] * row[c]
                     if _HAS_GM[s]:
