@@ -6,26 +6,14 @@ rerun the script), and each lists every command, option and allowed key."""
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import re
-import sys
 from pathlib import Path
+
+from tests.helpers.tool_scripts import load_tool
 
 ROOT = Path(__file__).resolve().parents[2]
 CLI_PAGE = ROOT / "docs" / "cli.md"
 VEHICLE_PAGE = ROOT / "docs" / "vehicle-file.md"
-
-
-def _load_script(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve annotations through sys.modules
-    try:
-        spec.loader.exec_module(module)
-    except BaseException:
-        sys.modules.pop(spec.name, None)
-        raise
-    return module
 
 
 def _walk(parser: argparse.ArgumentParser, name: str):
@@ -38,7 +26,7 @@ def _walk(parser: argparse.ArgumentParser, name: str):
 
 def test_committed_cli_page_is_up_to_date():
     page = CLI_PAGE.read_text(encoding="utf-8")
-    assert page == _load_script("make_cli_reference").render(), (
+    assert page == load_tool("make_cli_reference").render(), (
         "docs/cli.md is out of date: run python tools/make_cli_reference.py")
 
 
@@ -63,13 +51,13 @@ def _sections(page: str) -> dict[str, str]:
 
 
 def test_committed_vehicle_page_is_up_to_date():
-    fresh = _load_script("make_vehicle_reference").render()
+    fresh = load_tool("make_vehicle_reference").render()
     assert VEHICLE_PAGE.read_text(encoding="utf-8") == fresh, (
         "docs/vehicle-file.md is out of date: run python tools/make_vehicle_reference.py")
 
 
 def test_every_allowed_key_is_documented_in_its_table():
-    script = _load_script("make_vehicle_reference")
+    script = load_tool("make_vehicle_reference")
     tables, prop_tables = script.collect()
     sections = _sections(VEHICLE_PAGE.read_text(encoding="utf-8"))
     assert {"mass", "surface", "surface.control_surface", "engine", "propeller", "sensors.gps",
@@ -88,7 +76,7 @@ def test_every_allowed_key_is_documented_in_its_table():
 
 def test_a_range_that_follows_another_value_needs_words(monkeypatch):
     """The generator refuses to print a range it measured on one sample file only."""
-    script = _load_script("make_vehicle_reference")
+    script = load_tool("make_vehicle_reference")
     monkeypatch.delitem(script.DYNAMIC, ("propeller", "hub_radius_m"))
     try:
         script.collect()
@@ -134,7 +122,6 @@ def test_python_examples_in_the_docs_parse_and_import_what_exists():
     (a renamed module or function breaks the test, not the reader)."""
     import ast
     import importlib
-    import importlib.util
 
     pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
     blocks = [(page, code) for page in pages

@@ -4,13 +4,10 @@ temporary files left behind); every checked number lies within its documented ba
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = ROOT / "tools" / "make_validation_figures.py"
+from tests.helpers.tool_scripts import load_tool
+
 PNG_MAGIC = b"\x89PNG"
 CHECKED = {  # figure -> the numbers it must check against a reference (at least these)
     "apc17x12_ct_cp.png": {"static_figure_of_merit"},
@@ -27,20 +24,8 @@ EXPECTED = ("apc17x12_ct_cp.png", "hover_point.png", "glauert_slipstream.png",
             "fig19_generic_twing.png", "hover_spanwise_lift.png")
 
 
-def _load_script():
-    spec = importlib.util.spec_from_file_location("make_validation_figures", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve annotations through sys.modules
-    try:
-        spec.loader.exec_module(module)
-    except BaseException:
-        sys.modules.pop(spec.name, None)
-        raise
-    return module
-
-
 def test_quick_run_writes_every_figure_and_the_index(tmp_path):
-    script = _load_script()
+    script = load_tool("make_validation_figures")
     assert tuple(name for name, _ in script.FIGURES) == EXPECTED
     assert script.main(["--quick", "--out", str(tmp_path)]) == 0  # 1 if a check fails
     readme = (tmp_path / "README.md").read_text()
@@ -69,7 +54,7 @@ def test_quick_run_writes_every_figure_and_the_index(tmp_path):
 
 
 def test_a_number_outside_its_band_fails_the_check():
-    script = _load_script()
+    script = load_tool("make_validation_figures")
     ok = script._rel(101.0, 100.0, 0.03, "test")
     off = script._rel(104.0, 100.0, 0.03, "test")
     neg = script._rel(-31.0, -30.0, 0.05, "test")  # a negative reference: band sorted
