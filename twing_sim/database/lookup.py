@@ -88,6 +88,12 @@ class AeroLoads(NamedTuple):
 # numba options of every function the step reaches: compiled without reference counting
 # (``_nrt``, a numba option its type stubs do not list; twing_sim.sim.kernel's docstring)
 NO_NRT: dict = {"cache": True, "_nrt": False}
+#: ``NO_NRT`` for functions only compiled code calls: no CPython wrapper (never called from
+#: Python; the wrapper of a function taking records costs compile time, issue 17 item 1).
+INNER: dict = {**NO_NRT, "no_cpython_wrapper": True}
+#: The same for the reference-counting functions only compiled code calls.
+INNER_NRT: dict = {"cache": True, "no_cpython_wrapper": True}
+
 
 @nb.njit(**NO_NRT)
 def _flight_condition_one(u, v, w):
@@ -165,6 +171,15 @@ LOOKUP_TABLES_FIELDS = ("low", "high", "rows", "deflection_rad", "n_prop",
 structref.define_proxy(LookupTables, LookupTablesType, list(LOOKUP_TABLES_FIELDS))
 
 
+@nb.njit(cache=True)
+def make_lookup_tables(low, high, rows, deflection_rad, n_prop, throttle_mean_weights,
+                       throttle_diff_weights):
+    """A ``LookupTables`` of these fields (the arrays shared, not copied). Compiled and cached:
+    the proxy's own constructor, called from Python, compiles afresh in every process."""
+    return LookupTables(low, high, rows, deflection_rad, n_prop, throttle_mean_weights,
+                        throttle_diff_weights)
+
+
 class TableView(NamedTuple):
     """``LookupTables``' arrays as a plain record (``table_view``), what the per-vehicle lookup
     (``_lookup_one``) reads: a structref's field reads need numba's reference counting, a
@@ -177,7 +192,7 @@ class TableView(NamedTuple):
     n_prop: int
 
 
-@nb.njit(cache=True)
+@nb.njit(**INNER_NRT)
 def table_view(tables):
     """The ``TableView`` of ``tables`` (a ``LookupTables``; the same arrays, not copies)."""
     return TableView(tables.low, tables.high, tables.rows, tables.deflection_rad, tables.n_prop)
@@ -234,7 +249,7 @@ class BodyAirInputs(NamedTuple):
     density_ratio: np.ndarray
 
 
-@nb.njit(**NO_NRT)
+@nb.njit(**INNER)
 def _plane_corners(grid, iv, scale, pt, scr, k0):
     """Fill scr.nodes[k0:k0+8], scr.weights[k0:k0+8]: the (alpha, beta, throttle) cell's
     corners of ``pt`` on speed node ``iv`` of the regime ``grid``, each weight times
@@ -257,7 +272,7 @@ def _plane_corners(grid, iv, scale, pt, scr, k0):
     return c1 or c2 or c3
 
 
-@nb.njit(**NO_NRT)
+@nb.njit(**INNER)
 def _corners(grid, pt, scr):
     """Fill scr.nodes[0:16], scr.weights[0:16] (the 4-D cell's corners of ``pt`` in the
     regime ``grid``); True if any axis was clamped."""
@@ -279,7 +294,7 @@ def _round_up8(n):
     return (n + WIDTH - 1) // WIDTH * WIDTH
 
 
-@nb.njit(**NO_NRT)
+@nb.njit(**INNER)
 def _accumulate(tables, scr, pt, defl, rpm, power):
     """Loads at the 16 corners ``scr.nodes`` weighted by ``scr.weights``: scr.sums[0:6] force
     and moment, rpm/power (n_prop,); not density-scaled; ``defl`` (n_controls,) rad;
@@ -326,7 +341,7 @@ def _accumulate(tables, scr, pt, defl, rpm, power):
     return clamped
 
 
-@nb.njit(**NO_NRT)
+@nb.njit(**INNER)
 def _lookup_one(tables, i, pt, defl, out, scr):
     """Loads of one vehicle at ``pt`` (a ``LookupPoint``) with deflections ``defl[i]`` into
     row i of ``out`` (an ``AeroLoads``; its counter is not touched); True if any axis was
@@ -362,7 +377,7 @@ def _lookup_one(tables, i, pt, defl, out, scr):
     return clamped
 
 
-@nb.njit(**NO_NRT)
+@nb.njit(**INNER)
 def _point(inputs, i):
     """The ``LookupPoint`` of row i of ``inputs`` (a ``LookupInputs``)."""
     return LookupPoint(inputs.V[i], inputs.alpha[i], inputs.beta[i], inputs.throttle[i],
@@ -375,7 +390,7 @@ def _lookup_range(tables, inputs, out, start, stop):
     _lookup_rows(table_view(tables), inputs, out, lookup_scratch(tables.n_prop), start, stop)
 
 
-@nb.njit(**NO_NRT)
+@nb.njit(**INNER)
 def _lookup_rows(tables, inputs, out, scr, start, stop):
     """Rows start..stop-1 of the batched lookup (``tables`` a ``TableView``): compiled
     without reference counting, like the simulator's step (``twing_sim.sim.kernel``)."""
@@ -423,7 +438,7 @@ def _forces_range(tables, body, out, start, stop):
                  body, out, lookup_scratch(tables.n_prop), start, stop)
 
 
-@nb.njit(**NO_NRT)
+@nb.njit(**INNER)
 def _forces_rows(view, w_mean, w_diff, body, out, scr, start, stop):
     """Rows start..stop-1 of ``AeroTables.forces`` (``view`` a ``TableView``, the throttle
     mixing weights ``w_mean``, ``w_diff``), without reference counting."""
@@ -593,7 +608,7 @@ class AeroTables:
             high=TableGrid._make((*axes["high"], first_high)),
             rows=rows, deflection_rad=defl, n_prop=len(props),
             throttle_mean_weights=_ro(w_mean), throttle_diff_weights=_ro(w_diff))
-        tables = LookupTables(*(fields[name] for name in LOOKUP_TABLES_FIELDS))
+        tables = make_lookup_tables(*(fields[name] for name in LOOKUP_TABLES_FIELDS))
         attrs = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in at.items()}
         mp = types.MappingProxyType
         return cls(controls, props, _ro(prop_y), defl, mp(axes), mp(data), rho0, mp(attrs),

@@ -9,9 +9,9 @@ import sys
 
 __all__ = ["COLD_COMPILE_S", "compile_notice", "compile_pending"]
 
-#: Seconds of the plant kernels' first compilation on an idle 2-core AMD EPYC (the first
-#: env step's ~50 s CPU; ~85 s CPU at load average 5: ``benchmarks/bench_cold_start.py``).
-COLD_COMPILE_S = 50
+#: Seconds of the plant kernels' first compilation on a 2-core AMD EPYC (the first env step's
+#: ~40-47 s CPU, 2026-12-20, lightly loaded: ``benchmarks/bench_cold_start.py``).
+COLD_COMPILE_S = 40
 
 
 def compile_pending(dispatcher) -> bool:

@@ -1,6 +1,6 @@
 """The Simulator's compiled step: one ``numba.njit`` kernel that advances all vehicles.
 
-``_run_kernel`` runs ``n_steps`` steps of every vehicle (the physics is in
+``_run_steps`` runs ``n_steps`` steps of every vehicle (the physics is in
 :mod:`twing_sim.sim.simulator`'s docstring). Per step, the wind, servos and engine lags advance
 for the whole batch, then one RK4 step of all vehicles: four stage evaluations
 (``_stage_loads``: air data per vehicle, one batched database lookup, then per vehicle
@@ -38,16 +38,29 @@ compile time as they were with positional arguments.
 No reference counting in the step: numba counts references to every array it reads out of
 a record or passes on (an atomic increment and decrement each, which cost ~35 % of the step's
 CPU time when done per vehicle and stage, and more when the threads of the parallel kernel
-count the same shared arrays). ``_run_kernel`` therefore reads the structrefs once
-(``plant_view``: a ``PlantView``, plain tuples of the same arrays) and hands over to
-``_run_steps``, compiled with ``_nrt=False`` like every function below it (marked so
-explicitly: numba keeps one compiled version per signature, the first one compiled wins).
+count the same shared arrays). The entries (``run_kernel_args``, ``_run_parallel``) therefore
+read the structrefs once (``plant_view``: a ``PlantView``, plain tuples of the same arrays)
+and hand over to ``_run_steps``, compiled with ``_nrt=False`` like every function below it
+(marked so explicitly: numba keeps one compiled version per signature, the first one compiled
+wins).
 The rule for a function called in the step: it allocates nothing, reads no structref and
 returns no array (``actuator_into`` and ``throttle_lag_into`` are the step's forms of
 ``actuator_step`` and ``throttle_lag_step``, which return their output). The stage derivative
 ``_stage_loads(xs, wind, inputs, plant, scratch, k)`` is what trim and linearisation
 evaluate, through ``stage_derivative(plant, xs, wind, thr, defl, var)``
 (``Simulator.kernel_plant()`` gives ``plant``).
+
+Compile time (issue 17 item 1; a fresh install compiles all of this once, ~40 s of a first
+step): numba re-optimises and re-emits every callee's code inside each caller it is linked
+into, so each compiled layer above the step costs the whole tree again (``run_kernel_args``
+and ``_run_parallel`` call ``_run_steps`` themselves); a read of a
+record's field loads the whole record, and LLVM's SROA pass splitting those loads was most of
+``_run_steps``' own compile time, so the step reads each field once before its loops and
+calls each record-taking function from one site (the RK4 stages in a loop); functions only
+compiled code calls have no CPython wrapper (``no_cpython_wrapper``: unboxing hundreds of
+record members is code to compile); and the structrefs built from Python are made by cached
+compiled factories (``make_plant_params``, ``lookup.make_lookup_tables``), not by the proxy's
+constructor, which numba compiles afresh in every process.
 """
 
 from __future__ import annotations
@@ -131,12 +144,21 @@ PLANT_PARAMS_FIELDS = ("rigid_body", "engine", "actuators", "ground", "tables",
 structref.define_proxy(PlantParams, PlantParamsType, list(PLANT_PARAMS_FIELDS))
 
 
+@nb.njit(cache=True)
+def make_plant_params(rigid_body, engine, actuators, ground, tables, density_inv_m3pkg,
+                      origin_altitude_m, dt_s, ground_substeps, foot_reach_m):
+    """A ``PlantParams`` of these fields (``PLANT_PARAMS_FIELDS``; the arrays shared). Compiled
+    and cached: the proxy's own constructor, called from Python, compiles in every process."""
+    return PlantParams(rigid_body, engine, actuators, ground, tables, density_inv_m3pkg,
+                       origin_altitude_m, dt_s, ground_substeps, foot_reach_m)
+
+
 class PlantView(NamedTuple):
     """``PlantParams`` as a plain record (``plant_view``), what the step reads: the same
     records and arrays, the tables as a ``TableView`` and their throttle mixing weights. A
     structref's field reads need numba's reference counting (an atomic increment and
     decrement per array and read, ~40 % of the step's time when read per vehicle), a tuple's
-    do not: the step below ``_run_kernel`` compiles without reference counting
+    do not: the step (``_run_steps``) compiles without reference counting
     (``_nrt=False``) and reads this."""
 
     rigid_body: RigidBodyKernel
@@ -227,7 +249,7 @@ class Scratch(NamedTuple):
 
 
 class KernelData(NamedTuple):
-    """``_run_kernel``'s data: start time, vehicles, wind, parameters, scratch (None for
+    """``_run_steps``' data: start time, vehicles, wind, parameters, scratch (None for
     ``_run_parallel``, which makes one per group) and the log block (``LogBlock``; rows of
     length 0: no recording)."""
 
@@ -283,7 +305,7 @@ def _air_data(xs, i, wind, origin_altitude_m, density_inv):
     return V, al, be, ratio
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _loads_row(xs, i, inputs, rigid_body, ground, rotor_momentum_per_radps, scr, k):
     """After the lookup (aero force / moment in ``scr``, a ``LoadsScratch``): ground contact,
     rotor momentum, variation and the rigid-body derivative of vehicle i into ``k[i]``
@@ -326,7 +348,7 @@ def _throttle_mix(thr, w_mean, w_diff, th, td):
         th[i], td[i] = a, b
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cpython_wrapper=True)
 def plant_view(plant):
     """The ``PlantView`` of ``plant`` (a ``PlantParams``; the same arrays, not copies)."""
     t = plant.tables
@@ -345,14 +367,14 @@ def _stage_loads(xs, wind, inputs, plant, scr, k):
     _stage_rows(xs, wind, inputs, plant_view(plant), scr, k)
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _stage_rows(xs, wind, inputs, plant, scr, k):
     """``_stage_loads`` with ``plant`` a ``PlantView``."""
     V, al, be, p, q, r, ratio = scr.V, scr.alpha, scr.beta, scr.p, scr.q, scr.r, \
         scr.density_ratio
+    h0_m, rho_inv = plant.origin_altitude_m, plant.density_inv_m3pkg  # read once (see _run_steps)
     for i in range(xs.shape[0]):
-        V[i], al[i], be[i], ratio[i] = _air_data(xs, i, wind, plant.origin_altitude_m,
-                                                 plant.density_inv_m3pkg)
+        V[i], al[i], be[i], ratio[i] = _air_data(xs, i, wind, h0_m, rho_inv)
         p[i], q[i], r[i] = xs[i, 10], xs[i, 11], xs[i, 12]
     ls = scr.loads
     out = AeroLoads(ls.aero_force, ls.aero_moment, inputs.rpm, scr.power, inputs.out_of_table)
@@ -365,7 +387,7 @@ def _stage_rows(xs, wind, inputs, plant, scr, k):
         _loads_row(xs, i, inputs, rb, ground, mom, ls, k)
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _stage_loads_one(xs, i, wind, inputs, plant, scr, k):
     """``_stage_loads`` of vehicle i alone (its own lookup); ``plant`` a ``PlantView``."""
     V, al, be, ratio = _air_data(xs, i, wind, plant.origin_altitude_m, plant.density_inv_m3pkg)
@@ -379,7 +401,7 @@ def _stage_loads_one(xs, i, wind, inputs, plant, scr, k):
                plant.engine.rotor_momentum_per_radps, ls, k)
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
     """RK4 of vehicle i over a step in ``plant.ground_substeps`` sub-steps (``plant`` a
     ``PlantView``), from x[i] into ``scr.x_new[i]``; the aero loads at the step's start go
@@ -394,17 +416,17 @@ def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
     for j in range(STATE_SIZE):
         xn[i, j] = x[i, j]
     for sub in range(n_sub):
-        _stage_loads_one(xn, i, wind, inputs, plant, st, k1)
-        if sub == 0 and row >= 0:
-            for j in range(3):
-                logs.aero_force_body_N[row, i, j] = fa[i, j]
-                logs.aero_moment_body_Nm[row, i, j] = ma[i, j]
-        for stage in range(3):
-            _stage_row(xn, ks[stage], h if stage == 2 else half, i, xs)
-            bad = _bad_column(xs, i)
-            if bad >= 0:
-                return bad
-            _stage_loads_one(xs, i, wind, inputs, plant, st, ks[stage + 1])
+        for stage in range(4):  # one call site of the stage evaluation, as in _run_steps
+            if stage > 0:
+                _stage_row(xn, ks[stage - 1], h if stage == 3 else half, i, xs)
+                bad = _bad_column(xs, i)
+                if bad >= 0:
+                    return bad
+            _stage_loads_one(xn if stage == 0 else xs, i, wind, inputs, plant, st, ks[stage])
+            if stage == 0 and sub == 0 and row >= 0:
+                for j in range(3):
+                    logs.aero_force_body_N[row, i, j] = fa[i, j]
+                    logs.aero_moment_body_Nm[row, i, j] = ma[i, j]
         _combine_row(xn, k1, scr.k2, scr.k3, scr.k4, h, i, xn)
         bad = _bad_column(xn, i)
         if bad >= 0:
@@ -446,7 +468,7 @@ def _check_rows(x, near):
     return -1, -1
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _write_log_row(logs, row, t_s, v, wind):
     """Log row ``row`` of all vehicles after a step (the aero loads are written before)."""
     x, rpm, thr, defl = v.x, v.rpm, v.throttle, v.deflection_rad
@@ -465,18 +487,13 @@ def _write_log_row(logs, row, t_s, v, wind):
             logs.wind_ned_mps[row, i, j] = wind[i, j]
 
 
-@nb.njit(cache=True)
-def _run_kernel(n_steps, step0, row0, d):
-    """Advance all vehicles of ``d`` (a ``KernelData``) up to ``n_steps`` steps (see the
-    module docstring), logging from row ``row0`` on. Returns (steps done, bad vehicle, bad
-    column, largest turbulence cursor); (steps, -1, -1, c) when all stayed finite
-    (steps < n_steps when the turbulence block ran out)."""
-    return _run_steps(n_steps, step0, row0, d, plant_view(d.plant))
-
-
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _run_steps(n_steps, step0, row0, d, plant):
-    """``_run_kernel`` with ``plant`` (a ``PlantView``) read from ``d.plant`` once."""
+    """Advance all vehicles of ``d`` (a ``KernelData``; ``plant``, a ``PlantView``, is
+    ``plant_view(d.plant)``) up to ``n_steps`` steps (see the module docstring), logging from
+    row ``row0`` on. Returns (steps done, bad vehicle, bad column, largest turbulence cursor);
+    (steps, -1, -1, c) when all stayed finite (steps < n_steps when the turbulence block ran
+    out)."""
     v, wind, scr, logs = d.vehicles, d.wind, d.scratch, d.logs
     x, thr, defl, oot = v.x, v.throttle, v.deflection_rad, v.out_of_table
     dt, n_sub = plant.dt_s, plant.ground_substeps
@@ -487,12 +504,20 @@ def _run_steps(n_steps, step0, row0, d, plant):
     st = scr.stage
     fa, ma = st.loads.aero_force, st.loads.aero_moment
     k1, xs, xn = scr.k1, scr.x_stage, scr.x_new
-    ks = (scr.k1, scr.k2, scr.k3, scr.k4)
+    ks = (k1, scr.k2, scr.k3, scr.k4)
     feet, ground_z = plant.ground.foot_position_body_m, plant.ground.ground_z_ned_m
     th, td, tv = scr.throttle_mean, scr.throttle_diff, scr.t_s
     pos0, vel0, wind_now, oot0, near = scr.position0, scr.velocity0, scr.wind, \
         scr.out_of_table0, scr.near
     inputs = StageInputs(th, td, defl, v.variation, v.rpm, oot)
+    # every field the loop reads, read once here: each read of a record loads the whole
+    # record, and LLVM's SROA pass (most of this function's compile time) splits every load
+    t0_s, foot_reach_m, actuators, engine = d.t0_s, plant.foot_reach_m, plant.actuators, \
+        plant.engine
+    cmd_surf, fault, cmd_thr = v.cmd_surfaces_rad, v.actuator_fault, v.cmd_throttle
+    k2, k3, k4 = scr.k2, scr.k3, scr.k4
+    log_force, log_moment, log_oot = logs.aero_force_body_N, logs.aero_moment_body_Nm, \
+        logs.out_of_table
     worst = 0
     for i in range(n):
         worst = max(worst, cursor[i, 0])
@@ -501,38 +526,39 @@ def _run_steps(n_steps, step0, row0, d, plant):
     for s in range(n_steps):
         if worst >= last_row:  # the next step would read past the pre-drawn normals
             return s, -1, -1, worst
-        t_start = d.t0_s + (step0 + s) * dt
+        t_start = t0_s + (step0 + s) * dt
         row = row0 + s if recording else -1
         any_near = False
         for i in range(n):
             tv[i] = t_start
             oot0[i] = oot[i]
-            near[i] = n_sub > 1 and _may_touch(x, i, feet, ground_z, plant.foot_reach_m, dt)
+            near[i] = n_sub > 1 and _may_touch(x, i, feet, ground_z, foot_reach_m, dt)
             any_near |= near[i]
             for j in range(3):
                 pos0[i, j] = x[i, j]
                 vel0[i, j] = x[i, 3 + j]
         worst = wind_kernel(tv, pos0, vel0, dt, wind, wind_now)
-        actuator_into(defl, v.cmd_surfaces_rad, dt, v.actuator_fault, plant.actuators, defl)
-        throttle_lag_into(thr, v.cmd_throttle, dt, plant.engine, thr)
+        actuator_into(defl, cmd_surf, dt, fault, actuators, defl)
+        throttle_lag_into(thr, cmd_thr, dt, engine, thr)
         _throttle_mix(thr, w_mean, w_diff, th, td)
-        # one RK4 step of dt for all (the vehicles near the ground are redone below)
-        _stage_rows(x, wind_now, inputs, plant, st, k1)
-        if recording:
-            for i in range(n):
-                for j in range(3):
-                    logs.aero_force_body_N[row, i, j] = fa[i, j]
-                    logs.aero_moment_body_Nm[row, i, j] = ma[i, j]
-        for stage in range(3):
-            a = dt if stage == 2 else half
-            for i in range(n):  # rk4_stage (which returns its output: not below _run_kernel)
-                _stage_row(x, ks[stage], a, i, xs)
-            i, j = _check_rows(xs, near)
-            if i >= 0:
-                return s, i, j, worst
-            _stage_rows(xs, wind_now, inputs, plant, st, ks[stage + 1])
+        # one RK4 step of dt for all (the vehicles near the ground are redone below); one
+        # call site of the stage evaluation (each site's record arguments cost compile time)
+        for stage in range(4):
+            if stage > 0:
+                a = dt if stage == 3 else half
+                for i in range(n):  # rk4_stage (which returns its output: not below here)
+                    _stage_row(x, ks[stage - 1], a, i, xs)
+                i, j = _check_rows(xs, near)
+                if i >= 0:
+                    return s, i, j, worst
+            _stage_rows(x if stage == 0 else xs, wind_now, inputs, plant, st, ks[stage])
+            if stage == 0 and recording:
+                for i in range(n):
+                    for j in range(3):
+                        log_force[row, i, j] = fa[i, j]
+                        log_moment[row, i, j] = ma[i, j]
         for i in range(n):  # rk4_combine
-            _combine_row(x, k1, scr.k2, scr.k3, scr.k4, dt, i, xn)
+            _combine_row(x, k1, k2, k3, k4, dt, i, xn)
         i, j = _check_rows(xn, near)
         if i >= 0:
             return s, i, j, worst
@@ -555,11 +581,11 @@ def _run_steps(n_steps, step0, row0, d, plant):
         if recording:
             _write_log_row(logs, row, t_start + dt, v, wind_now)
             for i in range(n):
-                logs.out_of_table[row, i] = oot[i] - oot0[i]
+                log_oot[row, i] = oot[i] - oot0[i]
     return n_steps, -1, -1, worst
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cpython_wrapper=True)
 def _vehicle_rows(v, a, b):
     """The ``VehicleArrays`` of vehicles a..b-1 (views)."""
     return VehicleArrays(v.x[a:b], v.throttle[a:b], v.deflection_rad[a:b], v.rpm[a:b],
@@ -569,7 +595,7 @@ def _vehicle_rows(v, a, b):
 
 @nb.njit(cache=True, parallel=True)
 def _run_parallel(n_chunks, n_steps, step0, row0, d, result):
-    """``_run_kernel`` on ``n_chunks`` contiguous groups of vehicles in parallel (the same
+    """``_run_steps`` on ``n_chunks`` contiguous groups of vehicles in parallel (the same
     per-vehicle arithmetic, so the same results bit for bit), all for the same number of
     steps (limited to what the turbulence block holds), each group with its own scratch
     (``d.scratch`` is not used); ``result`` (n_chunks, 4) gets each group's return value
@@ -588,7 +614,7 @@ def _run_parallel(n_chunks, n_steps, step0, row0, d, result):
         part = KernelData(whole.t0_s, _vehicle_rows(whole.vehicles, a, b),
                           wind_rows(whole.wind, a, b), whole.plant,
                           make_scratch(b - a, n_prop, n_feet), log_rows(whole.logs, a, b))
-        steps, i, j, w = _run_kernel(n_steps, step0, row0, part)
+        steps, i, j, w = _run_steps(n_steps, step0, row0, part, plant_view(whole.plant))
         result[c, 0] = steps
         result[c, 1] = i + a if i >= 0 else -1
         result[c, 2] = j
@@ -649,10 +675,10 @@ def set_kernel_logs(args, logs):
 
 @nb.njit(cache=True)
 def run_kernel_args(n_steps, step0, args, row0):
-    """``_run_kernel(n_steps, step0, row0, <args as a KernelData>)``."""
+    """``_run_steps(n_steps, step0, row0, <args as a KernelData>, plant_view(args.plant))``."""
     a = args
-    return _run_kernel(n_steps, step0, row0, KernelData(a.t0_s, a.vehicles, a.wind, a.plant,
-                                                        a.scratch, a.logs))
+    return _run_steps(n_steps, step0, row0, KernelData(a.t0_s, a.vehicles, a.wind, a.plant,
+                                                       a.scratch, a.logs), plant_view(a.plant))
 
 
 @nb.njit(cache=True)
@@ -668,6 +694,7 @@ def stage_derivative(plant, xs, wind, thr, defl, var):
     _throttle_mix(thr, tables.throttle_mean_weights, tables.throttle_diff_weights, th, td)
     inputs = StageInputs(th, td, defl, var, np.empty((n, n_prop)), np.zeros(n, np.int64))
     k = np.empty((n, STATE_SIZE))
-    _stage_loads(xs, wind, inputs, plant,
-                 make_stage_scratch(n, n_prop, plant.ground.foot_position_body_m.shape[0]), k)
+    # _stage_loads' body, not a call of it: one compiled layer less (module docstring)
+    _stage_rows(xs, wind, inputs, plant_view(plant),
+                make_stage_scratch(n, n_prop, plant.ground.foot_position_body_m.shape[0]), k)
     return k, inputs.rpm, inputs.out_of_table

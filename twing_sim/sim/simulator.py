@@ -83,6 +83,7 @@ from twing_sim.sim.kernel import (
     _run_parallel,
     compiled_entry,
     make_kernel_args,
+    make_plant_params,
     run_kernel_args,
     set_kernel_logs,
 )
@@ -395,7 +396,7 @@ class Simulator:
             origin_altitude_m=self.origin_altitude_m, dt_s=self.dt,
             ground_substeps=int(self.ground_substeps),
             foot_reach_m=float(np.max(np.linalg.norm(gp.foot_position_body_m, axis=1))))
-        return PlantParams(*(fields[name] for name in PLANT_PARAMS_FIELDS))
+        return make_plant_params(*(fields[name] for name in PLANT_PARAMS_FIELDS))
 
     def _kernel_call(self) -> tuple:
         """(x, wind params, kernel entry, its ``KernelData`` (parallel), result array
