@@ -438,6 +438,18 @@ def _forces_range(tables, body, out, start, stop):
                  body, out, lookup_scratch(tables.n_prop), start, stop)
 
 
+@nb.njit(**NO_NRT)
+def throttle_mix_row(throttle, i, w_mean, w_diff):
+    """The lookup's mean and differential (starboard - port) throttle of row i of the
+    throttles ``throttle`` (N, n_prop), by the tables' weights (n_prop,)
+    (``LookupTables.throttle_mean_weights``, ``throttle_diff_weights``)."""
+    th = td = 0.0
+    for j in range(throttle.shape[1]):
+        th += w_mean[j] * throttle[i, j]
+        td += w_diff[j] * throttle[i, j]
+    return th, td
+
+
 @nb.njit(**INNER)
 def _forces_rows(view, w_mean, w_diff, body, out, scr, start, stop):
     """Rows start..stop-1 of ``AeroTables.forces`` (``view`` a ``TableView``, the throttle
@@ -446,10 +458,7 @@ def _forces_rows(view, w_mean, w_diff, body, out, scr, start, stop):
         body.throttle, body.density_ratio
     for i in range(start, stop):
         V, al, be = _flight_condition_one(vel[i, 0], vel[i, 1], vel[i, 2])
-        th = td = 0.0
-        for j in range(throttle.shape[1]):
-            th += w_mean[j] * throttle[i, j]
-            td += w_diff[j] * throttle[i, j]
+        th, td = throttle_mix_row(throttle, i, w_mean, w_diff)
         rho = ratio[0] if ratio.shape[0] == 1 else ratio[i]
         pt = LookupPoint(V, al, be, th, omega[i, 0], omega[i, 1], omega[i, 2], td, rho)
         if _lookup_one(view, i, pt, body.deflection_rad, out, scr):

@@ -84,6 +84,7 @@ from twing_sim.database.lookup import (
     _lookup_rows,
     lookup_scratch,
     table_view,
+    throttle_mix_row,
 )
 from twing_sim.database.record_box import RecordBox
 from twing_sim.plant.actuators import ActuatorKernel, actuator_into
@@ -341,11 +342,7 @@ def _throttle_mix(thr, w_mean, w_diff, th, td):
     the effective throttles ``thr`` (N, n_prop), by the weights (n_prop,) of the tables
     (``LookupTables.throttle_mean_weights``, ``throttle_diff_weights``)."""
     for i in range(thr.shape[0]):
-        a = b = 0.0
-        for j in range(thr.shape[1]):
-            a += w_mean[j] * thr[i, j]
-            b += w_diff[j] * thr[i, j]
-        th[i], td[i] = a, b
+        th[i], td[i] = throttle_mix_row(thr, i, w_mean, w_diff)
 
 
 @nb.njit(cache=True, no_cpython_wrapper=True)
