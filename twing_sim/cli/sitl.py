@@ -46,7 +46,7 @@ def _log(message: str) -> None:
     print(f"twing-sim sitl: {message}", file=sys.stderr, flush=True)
 
 
-def _on_sigterm(signum, frame):
+def _stop_on_signal(signum, frame):
     raise KeyboardInterrupt
 
 
@@ -200,7 +200,10 @@ def run_sitl(args: argparse.Namespace) -> int:
         bridge.close()
         raise
     live = _LiveRerun(Path(args.rerun), core.sim, args.database) if args.rerun else None
-    old = signal.signal(signal.SIGTERM, _on_sigterm)
+    # Ctrl-C and SIGTERM stop the loop, whatever the process inherited (a parent that ignores
+    # SIGINT passes SIG_IGN on to its children) or a library installed before it
+    old = signal.signal(signal.SIGTERM, _stop_on_signal)
+    old_int = signal.signal(signal.SIGINT, _stop_on_signal)
     t0 = time.monotonic()
     next_report, last_steps, last_t = t0 + 5.0, 0, t0
     next_check, boot_deadline = t0, t0 + args.px4_boot_timeout
@@ -232,6 +235,7 @@ def run_sitl(args: argparse.Namespace) -> int:
         interrupted = True
     finally:
         signal.signal(signal.SIGTERM, old)
+        signal.signal(signal.SIGINT, old_int)
         px4_code = None if px4 is None else px4.stop()
         bridge.close()
         seconds = time.monotonic() - t0
