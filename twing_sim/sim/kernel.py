@@ -3,7 +3,7 @@
 ``_run_steps`` runs ``n_steps`` steps of every vehicle (the physics is in
 :mod:`twing_sim.sim.simulator`'s docstring). Per step, the wind, servos and engine lags advance
 for the whole batch, then one RK4 step of all vehicles: four stage evaluations
-(``_stage_loads``: air data per vehicle, one batched database lookup, then per vehicle
+(``_stage_rows``: air data per vehicle, one batched database lookup, then per vehicle
 ground contact, rotor momentum, variation and the rigid-body derivative, ``_loads_row``).
 A vehicle whose feet touch, or could reach, the ground within the step (``_may_touch``) is
 then redone alone (``_vehicle_step``) in ``n_sub`` RK4 sub-steps of dt / n_sub, with the
@@ -46,7 +46,7 @@ wins).
 The rule for a function called in the step: it allocates nothing, reads no structref and
 returns no array (``actuator_into`` and ``throttle_lag_into`` are the step's forms of
 ``actuator_step`` and ``throttle_lag_step``, which return their output). The stage derivative
-``_stage_loads(xs, wind, inputs, plant, scratch, k)`` is what trim and linearisation
+``_stage_rows(xs, wind, inputs, plant_view(plant), scratch, k)`` is what trim and linearisation
 evaluate, through ``stage_derivative(plant, xs, wind, thr, defl, var)``
 (``Simulator.kernel_plant()`` gives ``plant``).
 
@@ -213,7 +213,7 @@ class LoadsScratch(NamedTuple):
 
 
 class StageScratch(NamedTuple):
-    """Work arrays of a stage evaluation (``_stage_loads``) of N vehicles
+    """Work arrays of a stage evaluation (``_stage_rows``) of N vehicles
     (``make_stage_scratch``; contents not read before written)."""
 
     loads: LoadsScratch
@@ -355,18 +355,12 @@ def plant_view(plant):
                      plant.ground_substeps, plant.foot_reach_m)
 
 
-@nb.njit(cache=True)
-def _stage_loads(xs, wind, inputs, plant, scr, k):
-    """Derivatives of all vehicles at the stage states ``xs`` (N, 13) into ``k`` (N, 13),
-    with the wind (N, 3) NED and ``inputs`` (a ``StageInputs``) held: air data per vehicle,
-    one batched lookup, then ``_loads_row`` per vehicle. ``plant`` a ``PlantParams``, ``scr``
-    a ``StageScratch`` of N vehicles (``make_stage_scratch``)."""
-    _stage_rows(xs, wind, inputs, plant_view(plant), scr, k)
-
-
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _stage_rows(xs, wind, inputs, plant, scr, k):
-    """``_stage_loads`` with ``plant`` a ``PlantView``."""
+    """Derivatives of all vehicles at the stage states ``xs`` (N, 13) into ``k`` (N, 13),
+    with the wind (N, 3) NED and ``inputs`` (a ``StageInputs``) held: air data per vehicle,
+    one batched lookup, then ``_loads_row`` per vehicle. ``plant`` a ``PlantView``, ``scr``
+    a ``StageScratch`` of N vehicles (``make_stage_scratch``)."""
     V, al, be, p, q, r, ratio = scr.V, scr.alpha, scr.beta, scr.p, scr.q, scr.r, \
         scr.density_ratio
     h0_m, rho_inv = plant.origin_altitude_m, plant.density_inv_m3pkg  # read once (see _run_steps)
@@ -386,7 +380,7 @@ def _stage_rows(xs, wind, inputs, plant, scr, k):
 
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _stage_loads_one(xs, i, wind, inputs, plant, scr, k):
-    """``_stage_loads`` of vehicle i alone (its own lookup); ``plant`` a ``PlantView``."""
+    """``_stage_rows`` of vehicle i alone (its own lookup); ``plant`` a ``PlantView``."""
     V, al, be, ratio = _air_data(xs, i, wind, plant.origin_altitude_m, plant.density_inv_m3pkg)
     pt = LookupPoint(V, al, be, inputs.throttle_mean[i], xs[i, 10], xs[i, 11], xs[i, 12],
                      inputs.throttle_diff[i], ratio)
@@ -404,8 +398,9 @@ def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
     ``PlantView``), from x[i] into ``scr.x_new[i]``; the aero loads at the step's start go
     to log row ``row`` (when ``row`` >= 0). Returns the first bad column of a stage or of
     the new state, or -1."""
-    k1, xs, xn, st = scr.k1, scr.x_stage, scr.x_new, scr.stage
-    ks = (scr.k1, scr.k2, scr.k3, scr.k4)
+    k1, k2, k3, k4, xs, xn, st = scr.k1, scr.k2, scr.k3, scr.k4, scr.x_stage, scr.x_new, \
+        scr.stage
+    ks = (k1, k2, k3, k4)
     fa, ma = st.loads.aero_force, st.loads.aero_moment
     n_sub = plant.ground_substeps
     h = plant.dt_s / n_sub
@@ -424,7 +419,7 @@ def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
                 for j in range(3):
                     logs.aero_force_body_N[row, i, j] = fa[i, j]
                     logs.aero_moment_body_Nm[row, i, j] = ma[i, j]
-        _combine_row(xn, k1, scr.k2, scr.k3, scr.k4, h, i, xn)
+        _combine_row(xn, k1, k2, k3, k4, h, i, xn)
         bad = _bad_column(xn, i)
         if bad >= 0:
             return bad
@@ -681,7 +676,7 @@ def run_kernel_args(n_steps, step0, args, row0):
 @nb.njit(cache=True)
 def stage_derivative(plant, xs, wind, thr, defl, var):
     """d(state)/dt (M, 13) of the state rows ``xs`` (M, 13) by the step's own stage
-    evaluation (``_stage_loads``) with ``plant`` (a ``PlantParams``,
+    evaluation (``_stage_rows``) with ``plant`` (a ``PlantParams``,
     ``Simulator.kernel_plant``) and, per row, the wind ``wind`` (M, 3) NED m/s held,
     effective throttle ``thr`` (M, n_prop) after the lag, deflections ``defl`` (M, n_surf)
     rad and variation ``var`` (M, 5) (a row of ``Simulator.variation``).
@@ -691,7 +686,6 @@ def stage_derivative(plant, xs, wind, thr, defl, var):
     _throttle_mix(thr, tables.throttle_mean_weights, tables.throttle_diff_weights, th, td)
     inputs = StageInputs(th, td, defl, var, np.empty((n, n_prop)), np.zeros(n, np.int64))
     k = np.empty((n, STATE_SIZE))
-    # _stage_loads' body, not a call of it: one compiled layer less (module docstring)
     _stage_rows(xs, wind, inputs, plant_view(plant),
                 make_stage_scratch(n, n_prop, plant.ground.foot_position_body_m.shape[0]), k)
     return k, inputs.rpm, inputs.out_of_table

@@ -386,7 +386,7 @@ class Simulator:
 
     def kernel_plant(self) -> PlantParams:
         """The compiled step's ``PlantParams`` record (the models' kernel records, the
-        database, dt): what ``kernel._stage_loads`` takes to evaluate the derivatives."""
+        database, dt): what ``kernel.stage_derivative`` takes to evaluate the derivatives."""
         gp = self.ground
         fields = dict(
             rigid_body=self.rigid_body.kernel_args(), engine=self.engines.kernel_args(),

@@ -35,8 +35,7 @@ from twing_sim.sim.kernel import (
     StageInputs,
     StageScratch,
     VehicleArrays,
-    _stage_loads,
-    make_stage_scratch,
+    stage_derivative,
 )
 from twing_sim.sim.log import LogBlock
 from twing_sim.sim.simulator import Commands, Simulator
@@ -88,7 +87,7 @@ def test_kernel_args_fill_fields_from_the_same_named_attributes(database):
 
 
 def test_stage_loads_equal_the_numpy_chain_of_the_models(database):
-    """``_stage_loads`` (the derivative trim and the RK4 stages evaluate) against the numpy
+    """``stage_derivative`` (the derivative trim and the RK4 stages evaluate) against the numpy
     wrappers of the same models: aero lookup at R^T (v - wind) and the ISA density ratio,
     ground contact, rotor momentum, the variation (aero scale, mass scale, CG offset) and the
     rigid-body derivative. One vehicle in the air, one on its feet."""
@@ -103,12 +102,7 @@ def test_stage_loads_equal_the_numpy_chain_of_the_models(database):
     wind = np.array([[1.0, 2.0, -0.3], [0.0, -1.0, 0.0]])
     thr = np.array([[0.6, 0.55], [0.3, 0.35]])
     defl = np.array([[0.05, -0.05, 0.1, -0.02], [0.0, 0.1, -0.1, 0.0]])
-    plant = sim.kernel_plant()
-    w_mean, w_diff = sim.tables.throttle_mean_weights, sim.tables.throttle_diff_weights
-    rpm, oot = np.zeros((2, sim.n_prop)), np.zeros(2, np.int64)
-    inputs = StageInputs(thr @ w_mean, thr @ w_diff, defl, sim.variation, rpm, oot)
-    k = np.empty((2, 13))
-    _stage_loads(x, wind, inputs, plant, make_stage_scratch(2, sim.n_prop, sim.ground.n_feet), k)
+    k, rpm, oot = stage_derivative(sim.kernel_plant(), x, wind, thr, defl, sim.variation)
 
     vb = np.einsum("nji,nj->ni", quat_to_matrix(x[:, 6:10]), x[:, 3:6] - wind)
     rho = isa(500.0 - x[:, 2], geometric=True).density_kgpm3
