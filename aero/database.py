@@ -21,8 +21,10 @@ BLAS rounds the last bits differently (~1e-13 relative). The worker
 processes are spawned, so a script that builds must guard its entry point with
 ``if __name__ == "__main__":`` (as for any spawning multiprocessing code).
 
-``open_database(path)`` reads a file into memory and refuses anything that is not one
-(``DatabaseError``, naming the file and what is wrong).
+``open_database(path)`` reads a file into memory (an ``xarray.Dataset``) and refuses anything
+that is not one (``DatabaseError``, naming the file and what is wrong); ``check_database(path)``
+does the same with the file read without xarray (``aero.netcdf``: ~0.1 s where xarray takes
+~2 s in a fresh process).
 """
 
 from __future__ import annotations
@@ -65,8 +67,8 @@ from aero.propeller import flight_condition_velocity, propeller_frame
 from aero.threads import configure as configure_threads
 from aero.threads import single_thread_env
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "DatabaseError", "build_database", "deflection_axis",
-           "open_database", "required_variables", "validate"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "DatabaseError", "build_database", "check_database",
+           "deflection_axis", "open_database", "required_variables", "validate"]
 
 FORMAT = "twing-sim-aero-db"
 FORMAT_VERSION = 1
@@ -617,7 +619,8 @@ _ATTRS = ("vehicle_name", "vehicle_hash", "aero_hash", "solver_version", "grid",
 
 
 def validate(ds, source: str | Path = "dataset") -> None:
-    """Raise ``DatabaseError`` unless ``ds`` is a database of this format."""
+    """Raise ``DatabaseError`` unless ``ds`` (an ``xarray.Dataset`` or an
+    ``aero.netcdf.StoredFile``) is a database of this format."""
     fmt = ds.attrs.get("format")
     if fmt != FORMAT:
         raise DatabaseError(f"{source}: not a twing-sim aero database (attribute format = "
@@ -640,18 +643,36 @@ def validate(ds, source: str | Path = "dataset") -> None:
             raise DatabaseError(f"{source}: variable {v} holds non-finite values")
 
 
-def open_database(path: str | Path):
-    """Read a database file into memory (the file is closed again) and validate it."""
-    import xarray as xr
-
+def _read_checked(path: str | Path, read):
+    """``read(path)`` of an existing file, validated; ``DatabaseError`` on any failure."""
     path = Path(path)
     if not path.is_file():
         raise DatabaseError(f"{path}: no such database file")
     try:
-        with xr.open_dataset(path, engine="h5netcdf") as ds:
-            ds.load()
+        ds = read(path)
     except Exception as exc:  # h5py / xarray raise many kinds on a damaged file
         raise DatabaseError(f"{path}: cannot be read as a NetCDF4 database file "
                             f"({type(exc).__name__}: {exc})") from None
     validate(ds, path)
     return ds
+
+
+def _read_xarray(path: Path):
+    import xarray as xr
+
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        return ds.load()
+
+
+def open_database(path: str | Path):
+    """Read a database file into memory as an ``xarray.Dataset`` (the file is closed again)
+    and validate it."""
+    return _read_checked(path, _read_xarray)
+
+
+def check_database(path: str | Path):
+    """``open_database`` without xarray: the file read by ``aero.netcdf.read_netcdf`` and
+    validated; returns the ``aero.netcdf.StoredFile``."""
+    from aero.netcdf import read_netcdf
+
+    return _read_checked(path, read_netcdf)

@@ -32,6 +32,7 @@ from aero.database import (
     FORMAT,
     DatabaseError,
     build_database,
+    check_database,
     open_database,
     required_variables,
 )
@@ -382,9 +383,10 @@ def test_damaged_and_foreign_files_are_refused(reference, tmp_path):
              foreign: "not a twing-sim aero database", gutted: "force_viscous_low",
              tmp_path / "missing.nc": "no such database file"}
     for path, words in cases.items():
-        with pytest.raises(DatabaseError, match=words) as info:
-            open_database(path)
-        assert str(path) in str(info.value)
+        for read in (open_database, check_database):  # with xarray and without
+            with pytest.raises(DatabaseError, match=words) as info:
+                read(path)
+            assert str(path) in str(info.value)
         code, out, err = _run(["aero", "info", str(path), "--json"])
         assert code == 2 and out == "" and words in err and len(err.splitlines()) == 1
 

@@ -88,9 +88,9 @@ def run_build(args: argparse.Namespace) -> int:
         out = aero_cache.database_path(vehicle, args.grid, env, args.model)
         if out.is_file():
             try:
-                from aero.database import open_database
+                from aero.database import check_database
 
-                open_database(out)
+                check_database(out)
                 _log(f"up to date in the cache (delete the file to rebuild): {out}")
                 print(out)
                 return 0

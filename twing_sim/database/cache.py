@@ -303,12 +303,12 @@ def _locked(path: Path):
 
 
 def _valid(path: Path, say: bool = True) -> bool:
-    from aero.database import DatabaseError, open_database
+    from aero.database import DatabaseError, check_database
 
     if not path.is_file():
         return False
     try:
-        open_database(path)
+        check_database(path)
     except DatabaseError as exc:
         if say:
             print(f"twing-sim: {exc}: rebuilding it", file=sys.stderr, flush=True)

@@ -540,22 +540,29 @@ class AeroTables:
 
     @classmethod
     def load(cls, path) -> AeroTables:
-        """Read and validate a database file (NetCDF, xarray + h5netcdf)."""
-        import xarray as xr
+        """Read and validate a database file (NetCDF4, through h5netcdf by
+        ``aero.netcdf.read_netcdf``: the same values as xarray reads, without its ~2 s import)."""
+        from aero.netcdf import read_netcdf
 
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"aero database {path} does not exist")
         try:
-            ds = xr.open_dataset(path, engine="h5netcdf")
+            stored = read_netcdf(path)
         except Exception as exc:
             raise ValueError(f"{path}: not a readable NetCDF aero database ({exc})") from exc
-        with ds:
-            return cls.from_dataset(ds, source=str(path))
+        return cls.from_stored(stored, source=str(path))
 
     @classmethod
     def from_dataset(cls, ds, source="<dataset>") -> AeroTables:
         """Build from an ``xarray.Dataset`` in the database schema (see ``load``)."""
+        from aero.netcdf import StoredFile
+
+        return cls.from_stored(StoredFile.from_dataset(ds), source)
+
+    @classmethod
+    def from_stored(cls, ds, source="<dataset>") -> AeroTables:
+        """Build from an ``aero.netcdf.StoredFile`` in the database schema (see ``load``)."""
 
         def check(ok, msg):
             if not ok:
@@ -627,14 +634,15 @@ class AeroTables:
     def _pack(ds, reg, check):
         """Stored variables of one regime -> (n_nodes, n_channels), layout at ``_C_PROP``."""
         grid = tuple(f"{a}_{reg}" for a in _AXIS_UNITS)
+        cases = [str(c) for c in ds["rate_case"].values]
 
         def get(name, lead, comp=("axis",)):  # -> (*grid, *lead, *comp) flattened after grid
             var = ds[f"{name}_{reg}"]
             dims = (*grid, *lead, *comp)
             check(set(var.dims) == set(dims), f"{name}_{reg} dims {var.dims}, expected {dims}")
-            if "rate_case" in lead:
-                var = var.sel(rate_case=list(RATE_CASES))
-            arr = np.asarray(var.transpose(*dims).values, dtype=np.float64)
+            pick = {"rate_case": [cases.index(c) for c in RATE_CASES]} if "rate_case" in lead \
+                else None
+            arr = np.asarray(var.ordered(dims, pick), dtype=np.float64)
             check(np.all(np.isfinite(arr)), f"{name}_{reg} holds NaN or Inf")
             return arr.reshape(*arr.shape[:4], -1, 3 if comp else 1)
 

@@ -110,6 +110,24 @@ def test_dimension_order_does_not_matter(tmp_path, lin):
     assert np.array_equal(AeroTables.load(path).data["low"], lin[0].data["low"])
 
 
+def test_load_equals_from_dataset_in_any_rate_case_order(tmp_path, lin):
+    """``load`` (the file read without xarray, ``aero.netcdf``) builds the tables that
+    ``from_dataset`` builds of xarray's reading, whatever the stored order of the rate cases."""
+    ds = make_dataset(LinearField())
+    ds = ds.isel(rate_case=[3, 1, 0, 2])
+    path = tmp_path / "r.nc"
+    ds.to_netcdf(path, engine="h5netcdf")
+    with xr.open_dataset(path, engine="h5netcdf") as opened:
+        ref = AeroTables.from_dataset(opened.load())
+    got = AeroTables.load(path)
+    for reg in ("low", "high"):
+        assert np.array_equal(got.data[reg], lin[0].data[reg])
+        assert np.array_equal(ref.data[reg], lin[0].data[reg])
+        for x, y in zip(got.axes[reg], ref.axes[reg], strict=True):
+            assert np.array_equal(x, y)
+    assert dict(got.attrs) == dict(ref.attrs) and got.controls == ref.controls
+
+
 # ----------------------------------------------------------------------------- conditions
 def test_flight_condition_round_trip():
     rng = np.random.default_rng(11)
