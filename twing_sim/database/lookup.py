@@ -250,16 +250,24 @@ class BodyAirInputs(NamedTuple):
 
 
 @nb.njit(**INNER)
-def _plane_corners(grid, iv, scale, pt, scr, k0):
-    """Fill scr.nodes[k0:k0+8], scr.weights[k0:k0+8]: the (alpha, beta, throttle) cell's
-    corners of ``pt`` on speed node ``iv`` of the regime ``grid``, each weight times
-    ``scale``; True if alpha, beta or throttle was clamped."""
-    aax, bax, tax = grid.alpha, grid.beta, grid.throttle
+def _plane_cell(grid, pt):
+    """The (alpha, beta, throttle) cell of ``pt`` in the regime ``grid``: ((ia0, ia1, fa, ib0,
+    ib1, fb, it0, it1, ft), clamped), each axis as ``_locate`` gives it."""
+    ia0, ia1, fa, c1 = _locate(pt.alpha, grid.alpha)
+    ib0, ib1, fb, c2 = _locate(pt.beta, grid.beta)
+    it0, it1, ft, c3 = _locate(pt.throttle, grid.throttle)
+    return (ia0, ia1, fa, ib0, ib1, fb, it0, it1, ft), c1 or c2 or c3
+
+
+@nb.njit(**INNER)
+def _plane_corners(grid, iv, scale, cell, scr, k0):
+    """Fill scr.nodes[k0:k0+8], scr.weights[k0:k0+8]: the corners of the (alpha, beta,
+    throttle) cell ``cell`` (``_plane_cell``) on speed node ``iv`` of the regime ``grid``,
+    each weight times ``scale``. Called with int64 ``iv`` and ``k0`` (``np.int64(8)``, not
+    ``8``: numba compiles a function once more for each int literal it is called with)."""
+    ia0, ia1, fa, ib0, ib1, fb, it0, it1, ft = cell
     nodes, weights, first_row = scr.nodes, scr.weights, grid.first_row
-    ia0, ia1, fa, c1 = _locate(pt.alpha, aax)
-    ib0, ib1, fb, c2 = _locate(pt.beta, bax)
-    it0, it1, ft, c3 = _locate(pt.throttle, tax)
-    na, nb_, nt = aax.shape[0], bax.shape[0], tax.shape[0]
+    na, nb_, nt = grid.alpha.shape[0], grid.beta.shape[0], grid.throttle.shape[0]
     k = k0
     for ja in range(2):
         ia, wa = (ia1, scale * fa) if ja else (ia0, scale * (1.0 - fa))
@@ -269,16 +277,17 @@ def _plane_corners(grid, iv, scale, pt, scr, k0):
                 nodes[k] = first_row + ((iv * na + ia) * nb_ + ib) * nt + (it1 if jt else it0)
                 weights[k] = wb * ft if jt else wb * (1.0 - ft)
                 k += 1
-    return c1 or c2 or c3
 
 
 @nb.njit(**INNER)
 def _corners(grid, pt, scr):
     """Fill scr.nodes[0:16], scr.weights[0:16] (the 4-D cell's corners of ``pt`` in the
-    regime ``grid``); True if any axis was clamped."""
+    regime ``grid``; both speed planes share one located (alpha, beta, throttle) cell); True
+    if any axis was clamped."""
     iv0, iv1, fv, c0 = _locate(pt.V, grid.V)
-    c1 = _plane_corners(grid, iv0, 1.0 - fv, pt, scr, 0)
-    _plane_corners(grid, iv1, fv, pt, scr, 8)
+    cell, c1 = _plane_cell(grid, pt)
+    _plane_corners(grid, iv0, 1.0 - fv, cell, scr, np.int64(0))  # int64: see _plane_corners
+    _plane_corners(grid, iv1, fv, cell, scr, np.int64(8))
     return c0 or c1
 
 
@@ -364,8 +373,10 @@ def _lookup_one(tables, i, pt, defl, out, scr):
         clamped = _corners(low, pt, scr)
     elif vh.shape[0] > 1 and V < vh[1]:
         s = (V - v_top) / (vh[1] - v_top)
-        _plane_corners(low, vl.shape[0] - 1, 1.0 - s, pt, scr, 0)
-        clamped = _plane_corners(high, 1, s, pt, scr, 8)
+        cell_low, _ = _plane_cell(low, pt)
+        cell_high, clamped = _plane_cell(high, pt)
+        _plane_corners(low, vl.shape[0] - 1, 1.0 - s, cell_low, scr, np.int64(0))
+        _plane_corners(high, np.int64(1), s, cell_high, scr, np.int64(8))  # speed node 1
     else:
         clamped = _corners(high, pt, scr)
     clamped |= _accumulate(tables, scr, pt, defl[i], rpm[i], power[i])
@@ -407,7 +418,7 @@ def lookup_kernel_into(tables, inputs, out):
     ``AeroLoads`` (force, moment (N, 3); rpm, power (N, n_prop); out_of_table (N,) int64,
     incremented where any axis was clamped).
     """
-    _lookup_range(tables, inputs, out, 0, inputs.V.shape[0])
+    _lookup_range(tables, inputs, out, np.int64(0), inputs.V.shape[0])
 
 
 @nb.njit(cache=True, parallel=True)

@@ -248,7 +248,7 @@ def rk4_step_into(state, dt, force, moment, rotor_momentum, params, out):
         _stage_row(state, k3, dt, i, xs)
         _derivative_row(xs, i, loads, params, k4)
         _combine_row(state, k1, k2, k3, k4, dt, i, out)
-        _normalize_row(out, i, I_QUAT)
+        _normalize_row(out, i, np.int64(I_QUAT))  # not a literal: one compile of it
     return out
 
 

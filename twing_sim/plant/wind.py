@@ -305,8 +305,8 @@ def wind_kernel(t_s: np.ndarray, pos: np.ndarray, vel: np.ndarray, dt_s: float,
         worst = max(worst, cursor[i, 0])
         ku = dt_s * airspeed / lu
         z[i, 0] = math.exp(-ku) * z[i, 0] + math.sqrt(-math.expm1(-2.0 * ku)) * row[0]
-        _second_order(ku, z[i], 1, row[1], row[2])
-        _second_order(dt_s * airspeed / lw, z[i], 3, row[3], row[4])
+        _second_order(ku, z[i], np.int64(1), row[1], row[2])  # int64: one compile, not two
+        _second_order(dt_s * airspeed / lw, z[i], np.int64(3), row[3], row[4])
     return worst
 
 

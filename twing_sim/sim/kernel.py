@@ -372,7 +372,7 @@ def _stage_rows(xs, wind, inputs, plant, scr, k):
     # the batched lookup's rows, on the stage's scratch (no allocation)
     _lookup_rows(plant.tables, LookupInputs(V, al, be, inputs.throttle_mean, p, q, r,
                                             inputs.throttle_diff, ratio, inputs.deflection_rad),
-                 out, scr.lookup, 0, xs.shape[0])
+                 out, scr.lookup, np.int64(0), xs.shape[0])
     rb, ground, mom = plant.rigid_body, plant.ground, plant.engine.rotor_momentum_per_radps
     for i in range(xs.shape[0]):
         _loads_row(xs, i, inputs, rb, ground, mom, ls, k)
@@ -423,7 +423,7 @@ def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
         bad = _bad_column(xn, i)
         if bad >= 0:
             return bad
-        _normalize_row(xn, i, I_QUAT)
+        _normalize_row(xn, i, np.int64(I_QUAT))  # not a literal: one compile of it
     return _bad_column(xn, i)
 
 
@@ -556,7 +556,7 @@ def _run_steps(n_steps, step0, row0, d, plant):
             return s, i, j, worst
         for i in range(n):
             if not near[i]:
-                _normalize_row(xn, i, I_QUAT)
+                _normalize_row(xn, i, np.int64(I_QUAT))
         i, j = _check_rows(xn, near)
         if i >= 0:
             return s, i, j, worst

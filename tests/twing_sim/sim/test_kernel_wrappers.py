@@ -3,8 +3,14 @@ inner functions, whose wrappers would unbox hundreds of record members, compile 
 fresh install, issue 17 item 1) must never be called from Python: numba raises no error for
 such a call, the process crashes. Every Python function of the project (package, tests,
 benchmarks, tools, examples, scenarios, controllers; not ``aero``, which imports nothing of
-the project) is read for calls of them by name; compiled functions may call them. Nothing is
-compiled here."""
+the project) is read for calls of them by name; compiled functions may call them.
+
+Also read: compiled code of the package must not pass an int literal (``0``, ``I_QUAT``) to a
+compiled function of the package. numba types such an argument as ``Literal[int](0)`` and
+compiles the callee once more per literal value (and once more for a run-time int): the
+lookup's corner fill compiled three times, the quaternion normalisation and the turbulence
+filter twice, seconds of a fresh install's first step. ``np.int64(0)`` passes a plain int64.
+Nothing is compiled here."""
 
 from __future__ import annotations
 
@@ -24,17 +30,17 @@ JIT_DECORATORS = {"njit", "jit", "generated_jit", "overload", "overload_method",
                   "register_jitable", "intrinsic"}
 
 
+def kernel_modules() -> list:
+    """The package's modules that may hold compiled functions (not the front ends)."""
+    return [importlib.import_module(info.name)
+            for info in pkgutil.walk_packages(twing_sim.__path__, "twing_sim.")
+            if ".cli" not in info.name and ".replay" not in info.name]
+
+
 def unwrapped_dispatchers() -> set[str]:
     """Names of the package's dispatchers compiled without a CPython wrapper."""
-    names = set()
-    for info in pkgutil.walk_packages(twing_sim.__path__, "twing_sim."):
-        if ".cli" in info.name or ".replay" in info.name:
-            continue  # front ends: no kernels (and optional imports)
-        module = importlib.import_module(info.name)
-        for obj in vars(module).values():
-            if isinstance(obj, CPUDispatcher) and obj.targetoptions.get("no_cpython_wrapper"):
-                names.add(obj.py_func.__name__)
-    return names
+    return {obj.py_func.__name__ for module in kernel_modules() for obj in vars(module).values()
+            if isinstance(obj, CPUDispatcher) and obj.targetoptions.get("no_cpython_wrapper")}
 
 
 def _is_jitted(node: ast.FunctionDef | ast.AsyncFunctionDef) -> bool:
@@ -85,3 +91,57 @@ def test_the_scan_finds_a_python_call():
               "def outer(x):\n"
               "    return kernel._run_steps(x)\n")
     assert python_calls(source, {"_run_steps"}) == [(6, "_run_steps")]
+
+
+def literal_int_calls(source: str, names: set[str], constants: dict) -> list[tuple[int, str]]:
+    """(line, name) of every call of one of ``names`` inside compiled functions with an int
+    literal argument: an int constant, or a name that ``constants`` (the module's globals)
+    binds to an int (numba freezes globals as literals)."""
+
+    def literal(arg) -> bool:
+        value = arg.value if isinstance(arg, ast.Constant) else constants.get(
+            arg.id) if isinstance(arg, ast.Name) else None
+        return isinstance(value, int) and not isinstance(value, bool)
+
+    found = []
+
+    def visit(node, jitted):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            jitted = _is_jitted(node)
+        if jitted and isinstance(node, ast.Call):
+            f = node.func
+            name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", None)
+            args = [*node.args, *(k.value for k in node.keywords)]
+            if name in names and any(literal(a) for a in args):
+                found.append((node.lineno, name))
+        for child in ast.iter_child_nodes(node):
+            visit(child, jitted)
+
+    visit(ast.parse(source), False)
+    return found
+
+
+def test_compiled_code_passes_no_int_literal_to_a_compiled_function():
+    modules = kernel_modules()
+    names = {obj.py_func.__name__ for module in modules for obj in vars(module).values()
+             if isinstance(obj, CPUDispatcher)}
+    assert {"_plane_corners", "_normalize_row", "_second_order"} <= names
+    calls = []
+    for module in modules:
+        path = Path(module.__file__)
+        calls += [(str(path.relative_to(ROOT)), line, name)
+                  for line, name in literal_int_calls(path.read_text(), names, vars(module))]
+    assert calls == []
+
+
+def test_the_scan_finds_literal_arguments():
+    source = ("import numba\n"
+              "@numba.njit\n"
+              "def inner(x, i):\n"
+              "    fill(x, 0)\n"
+              "    fill(x, i)\n"
+              "    fill(x, k=OFFSET)\n"
+              "    fill(x, np.int64(0), True)\n"
+              "def outer(x):\n"
+              "    return fill(x, 0)\n")
+    assert literal_int_calls(source, {"fill"}, {"OFFSET": 6}) == [(4, "fill"), (6, "fill")]

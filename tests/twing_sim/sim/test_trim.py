@@ -54,6 +54,31 @@ def _accelerations(model, point):
     return d[3:6], d[10:13]
 
 
+def test_derivative_hands_the_kernel_writeable_arrays(model, monkeypatch):
+    """``stage_derivative`` gets writeable C-contiguous float64 arrays for one state and for
+    several, whatever the caller passes (read-only state, broadcast inputs and wind): numba
+    compiles a read-only array as another type, so a read-only one would compile the whole
+    stage evaluation a second time in a fresh install (issue 17 item 1)."""
+    import twing_sim.sim.trim as trim
+
+    seen = []
+    real = trim.stage_derivative
+
+    def recording(plant, *arrays):
+        seen.append([(a.flags.writeable, a.flags.c_contiguous, a.dtype) for a in arrays])
+        return real(plant, *arrays)
+
+    monkeypatch.setattr(trim, "stage_derivative", recording)
+    h = trim_hover(model)
+    state = h.state.copy()
+    state.flags.writeable = False
+    one = model.derivative(state, h.inputs, np.array([-3.0, 0.0, 0.0]))
+    many = model.derivative(np.stack([h.state] * 3), h.inputs)
+    assert one.shape == (13,) and many.shape == (3, 13)
+    assert len(seen) > 2  # the trim's own evaluations, then these two
+    assert all(flags == (True, True, np.float64) for call in seen for flags in call)
+
+
 def test_still_air_hover(model):
     h = trim_hover(model)
     assert h.converged and not h.saturated
