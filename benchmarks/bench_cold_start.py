@@ -12,7 +12,12 @@ not depend on the grid), so the figures are numba's compilation and loading, not
 build. ``NUMBA_CACHE_DIR`` is a fresh temporary folder per repeat (``--repeat``, median);
 the cold run compiles into it, the warm run after it loads from it. Wall seconds (the load
 of a shared machine inflates them: the table gives the child's CPU seconds too) and each
-path's stderr lines that name compilation. Target (issue 17): cold <= 15 s to each first step.
+path's stderr lines that name compilation, and numba's own account of the child (its
+``numba:compile`` events): how many compiles, their seconds, and the functions of the project
+compiled a second time in the process (another signature: an int literal or a read-only array
+where another call passed an int64 or a writeable one), with their exclusive seconds, which
+the machine's speed swings affect less than the totals. Target (issue 17): cold <= 15 s to
+each first step.
 
     python benchmarks/bench_cold_start.py [--db FILE] [--repeat 1] [--paths env,scenario]
 
@@ -36,17 +41,46 @@ sys.path.insert(0, str(ROOT))
 
 from twing_sim.database import cache as aero_cache  # noqa: E402
 
-# Each child prints one JSON line last: its phases (s from its start) and CPU seconds.
+# Each child prints one JSON line last: its phases (s from its start), CPU seconds and what
+# numba compiled (its "numba:compile" events: how many, their seconds, and the compiles of a
+# project function compiled before in the process, with their exclusive seconds).
 _CHILD_HEAD = """
 import json, os, resource, sys, time
 t0 = time.perf_counter()
 phases = {}
 def mark(name):
     phases[name] = round(time.perf_counter() - t0, 3)
+from numba.core import event as _event
+_compiles = _event.RecordingListener()
+_event.register("numba:compile", _compiles)
 """
 _CHILD_TAIL = """
+def _compile_figures(buffer, project=("twing_sim", "controllers", "scenarios")):
+    stack, seen, out = [], set(), {"compiles": 0, "compile_s": 0.0, "repeats": [],
+                                   "repeat_s": 0.0}
+    for ts, e in buffer:
+        if e.is_start:
+            d = e.data.get("dispatcher") if isinstance(e.data, dict) else None
+            f = getattr(d, "py_func", None)
+            stack.append([f"{getattr(f, '__module__', '?')}.{getattr(f, '__qualname__', '?')}",
+                          ts, 0.0])
+            continue
+        name, start, inner = stack.pop()
+        dt = ts - start
+        out["compiles"] += 1
+        if stack:
+            stack[-1][2] += dt
+        else:
+            out["compile_s"] += dt
+        if name in seen and name.startswith(project):
+            out["repeats"].append(name)
+            out["repeat_s"] += dt - inner
+        seen.add(name)
+    out["compile_s"], out["repeat_s"] = round(out["compile_s"], 2), round(out["repeat_s"], 2)
+    return out
 ru = resource.getrusage(resource.RUSAGE_SELF)
-print(json.dumps({"phases": phases, "cpu_s": round(ru.ru_utime + ru.ru_stime, 3)}))
+print(json.dumps({"phases": phases, "cpu_s": round(ru.ru_utime + ru.ru_stime, 3),
+                  **_compile_figures(_compiles.buffer)}))
 """
 CHILDREN = {
     "env": """
@@ -118,16 +152,26 @@ def main(argv=None) -> int:
             figures[f"{path}_{kind}_wall_s"] = round(wall, 2)
             figures[f"{path}_{kind}_cpu_s"] = round(cpu, 2)
             figures[f"{path}_{kind}_first_step_s"] = round(first, 2)
-            rows.append((path, kind, wall, cpu, docs[-1]["phases"], docs[-1]["notices"]))
+            figures[f"{path}_{kind}_compiles"] = statistics.median(d["compiles"] for d in docs)
+            figures[f"{path}_{kind}_repeated_compiles"] = statistics.median(
+                len(d["repeats"]) for d in docs)
+            figures[f"{path}_{kind}_compile_s"] = round(statistics.median(
+                d["compile_s"] for d in docs), 2)
+            rows.append((path, kind, wall, cpu, docs[-1]))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     figures["load_average_1min"] = round(load, 2)
     print(f"Cold start in a throw-away numba cache (database {db.name}; median of "
           f"{args.repeat}; load average {load:.2f} on {os.cpu_count()} cores)")
-    print(f"  {'path':<10}{'cache':<7}{'wall s':>8}{'cpu s':>8}  phases (s from the start)")
-    for path, kind, wall, cpu, phases, notices in rows:
-        text = ", ".join(f"{k} {v:.1f}" for k, v in phases.items())
-        print(f"  {path:<10}{kind:<7}{wall:>8.1f}{cpu:>8.1f}  {text}")
-        for line in notices:
+    print(f"  {'path':<10}{'cache':<7}{'wall s':>8}{'cpu s':>8}{'compiles':>10}"
+          f"{'compile s':>11}  phases (s from the start)")
+    for path, kind, wall, cpu, doc in rows:
+        text = ", ".join(f"{k} {v:.1f}" for k, v in doc["phases"].items())
+        print(f"  {path:<10}{kind:<7}{wall:>8.1f}{cpu:>8.1f}{doc['compiles']:>10}"
+              f"{doc['compile_s']:>11.1f}  {text}")
+        if doc["repeats"]:
+            print(f"  {'':<17}compiled again ({doc['repeat_s']:.1f} s): "
+                  f"{', '.join(sorted(set(doc['repeats'])))}")
+        for line in doc["notices"]:
             print(f"  {'':<17}stderr: {line}")
     print("  target: cold <= 15 s to each first step")
     print(json.dumps({"benchmark": "cold_start", "figures": figures, "peer": None}))
