@@ -15,8 +15,9 @@ of a shared machine inflates them: the table gives the child's CPU seconds too) 
 path's stderr lines that name compilation, and numba's own account of the child (its
 ``numba:compile`` events): how many compiles, their seconds, and the functions of the project
 compiled a second time in the process (another signature: an int literal or a read-only array
-where another call passed an int64 or a writeable one), with their exclusive seconds, which
-the machine's speed swings affect less than the totals. Target (issue 17): cold <= 15 s to
+where another call passed an int64 or a writeable one), with their exclusive seconds, and the
+lines of LLVM IR of every module numba hands LLVM to optimise (the compile work itself: the
+same in every run, where the seconds swing with the machine). Target (issue 17): cold <= 15 s to
 each first step.
 
     python benchmarks/bench_cold_start.py [--db FILE] [--repeat 1] [--paths env,scenario]
@@ -53,6 +54,16 @@ def mark(name):
 from numba.core import event as _event
 _compiles = _event.RecordingListener()
 _event.register("numba:compile", _compiles)
+_ir = {"lines": 0}
+try:  # the size of every module LLVM optimises: its work, unlike seconds, the same each run
+    from numba.core.codegen import CPUCodeLibrary as _Library
+    _optimize = _Library._optimize_final_module
+    def _counted(self):
+        _ir["lines"] += str(self._final_module).count("\\n")
+        _optimize(self)
+    _Library._optimize_final_module = _counted
+except (ImportError, AttributeError):  # numba's internals moved: no count
+    _ir["lines"] = None
 """
 _CHILD_TAIL = """
 def _compile_figures(buffer, project=("twing_sim", "controllers", "scenarios")):
@@ -80,7 +91,7 @@ def _compile_figures(buffer, project=("twing_sim", "controllers", "scenarios")):
     return out
 ru = resource.getrusage(resource.RUSAGE_SELF)
 print(json.dumps({"phases": phases, "cpu_s": round(ru.ru_utime + ru.ru_stime, 3),
-                  **_compile_figures(_compiles.buffer)}))
+                  "ir_lines": _ir["lines"], **_compile_figures(_compiles.buffer)}))
 """
 CHILDREN = {
     "env": """
@@ -157,17 +168,19 @@ def main(argv=None) -> int:
                 len(d["repeats"]) for d in docs)
             figures[f"{path}_{kind}_compile_s"] = round(statistics.median(
                 d["compile_s"] for d in docs), 2)
+            lines = [d["ir_lines"] for d in docs if d["ir_lines"] is not None]
+            figures[f"{path}_{kind}_llvm_ir_lines"] = statistics.median(lines) if lines else None
             rows.append((path, kind, wall, cpu, docs[-1]))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     figures["load_average_1min"] = round(load, 2)
     print(f"Cold start in a throw-away numba cache (database {db.name}; median of "
           f"{args.repeat}; load average {load:.2f} on {os.cpu_count()} cores)")
     print(f"  {'path':<10}{'cache':<7}{'wall s':>8}{'cpu s':>8}{'compiles':>10}"
-          f"{'compile s':>11}  phases (s from the start)")
+          f"{'compile s':>11}{'IR lines':>10}  phases (s from the start)")
     for path, kind, wall, cpu, doc in rows:
         text = ", ".join(f"{k} {v:.1f}" for k, v in doc["phases"].items())
         print(f"  {path:<10}{kind:<7}{wall:>8.1f}{cpu:>8.1f}{doc['compiles']:>10}"
-              f"{doc['compile_s']:>11.1f}  {text}")
+              f"{doc['compile_s']:>11.1f}{doc['ir_lines'] or 0:>10}  {text}")
         if doc["repeats"]:
             print(f"  {'':<17}compiled again ({doc['repeat_s']:.1f} s): "
                   f"{', '.join(sorted(set(doc['repeats'])))}")

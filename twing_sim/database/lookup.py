@@ -47,6 +47,7 @@ import numpy as np
 from numba import types as nb_types
 from numba.experimental import structref
 
+from twing_sim.database.borrow import field
 from twing_sim.database.record_box import RecordBox
 from twing_sim.database.simd import WIDTH, weighted_rows8
 
@@ -192,10 +193,12 @@ class TableView(NamedTuple):
     n_prop: int
 
 
-@nb.njit(**INNER_NRT)
+@nb.njit(inline="always")
 def table_view(tables):
-    """The ``TableView`` of ``tables`` (a ``LookupTables``; the same arrays, not copies)."""
-    return TableView(tables.low, tables.high, tables.rows, tables.deflection_rad, tables.n_prop)
+    """The ``TableView`` of ``tables`` (a ``LookupTables``; the same arrays, not copies).
+    Inlined into its callers, with or without reference counting (``borrow.field``)."""
+    return TableView(field(tables, "low"), field(tables, "high"), field(tables, "rows"),
+                     field(tables, "deflection_rad"), field(tables, "n_prop"))
 
 
 class LookupPoint(NamedTuple):

@@ -38,22 +38,24 @@ compile time as they were with positional arguments.
 No reference counting in the step: numba counts references to every array it reads out of
 a record or passes on (an atomic increment and decrement each, which cost ~35 % of the step's
 CPU time when done per vehicle and stage, and more when the threads of the parallel kernel
-count the same shared arrays). The entries (``run_kernel_args``, ``_run_parallel``) therefore
-read the structrefs once (``plant_view``: a ``PlantView``, plain tuples of the same arrays)
-and hand over to ``_run_steps``, compiled with ``_nrt=False`` like every function below it
-(marked so explicitly: numba keeps one compiled version per signature, the first one compiled
-wins).
-The rule for a function called in the step: it allocates nothing, reads no structref and
-returns no array (``actuator_into`` and ``throttle_lag_into`` are the step's forms of
-``actuator_step`` and ``throttle_lag_step``, which return their output). The stage derivative
+count the same shared arrays). ``_run_steps``, the entry Python calls (and ``_run_parallel``
+per group), is compiled with ``_nrt=False`` like every function below it (marked so
+explicitly: numba keeps one compiled version per signature, the first one compiled wins); it
+reads its ``KernelArgs`` and the ``PlantParams`` in it once, without counting
+(``borrow.field``, through ``plant_view``: a ``PlantView``, plain tuples of the same arrays),
+valid while the caller holds them, which it does for the whole call.
+The rule for a function called in the step: it allocates nothing, reads no structref (but
+through ``borrow.field``) and returns no array (``actuator_into`` and ``throttle_lag_into``
+are the step's forms of ``actuator_step`` and ``throttle_lag_step``, which return their
+output). The stage derivative
 ``_stage_rows(xs, wind, inputs, plant_view(plant), scratch, k)`` is what trim and linearisation
 evaluate, through ``stage_derivative(plant, xs, wind, thr, defl, var)``
 (``Simulator.kernel_plant()`` gives ``plant``).
 
 Compile time (issue 17 item 1; a fresh install compiles all of this once, ~40 s of a first
 step): numba re-optimises and re-emits every callee's code inside each caller it is linked
-into, so each compiled layer above the step costs the whole tree again (``run_kernel_args``
-and ``_run_parallel`` call ``_run_steps`` themselves); a read of a
+into, so each compiled layer above the step costs the whole tree again (Python calls
+``_run_steps`` itself, ``_run_parallel`` calls it per group); a read of a
 record's field loads the whole record, and LLVM's SROA pass splitting those loads was most of
 ``_run_steps``' own compile time, so the step reads each field once before its loops and
 calls each record-taking function from one site (the RK4 stages in a loop); functions only
@@ -73,6 +75,7 @@ import numpy as np
 from numba import types
 from numba.experimental import structref
 
+from twing_sim.database.borrow import field
 from twing_sim.database.lookup import (
     AeroLoads,
     LookupInputs,
@@ -108,7 +111,7 @@ from twing_sim.sim.log import LogBlock, log_rows
 __all__ = ["KERNEL_ARGS", "QUANTITIES", "REACH_ACCELERATION_MPS2", "KernelArgs", "KernelData",
            "LoadsScratch", "PlantParams", "Scratch", "StageInputs", "StageScratch", "VehicleArrays",
            "compiled_entry", "make_kernel_args", "make_scratch", "make_stage_scratch",
-           "run_kernel_args", "set_kernel_logs", "stage_derivative"]
+           "set_kernel_logs", "stage_derivative"]
 
 QUANTITIES = tuple([f"position_ned_m[{k}]" for k in range(3)]
                    + [f"velocity_ned_mps[{k}]" for k in range(3)]
@@ -250,9 +253,10 @@ class Scratch(NamedTuple):
 
 
 class KernelData(NamedTuple):
-    """``_run_steps``' data: start time, vehicles, wind, parameters, scratch (None for
+    """The step's data: start time, vehicles, wind, parameters, scratch (None for
     ``_run_parallel``, which makes one per group) and the log block (``LogBlock``; rows of
-    length 0: no recording)."""
+    length 0: no recording). ``_run_parallel`` takes it; ``_run_steps`` takes the same fields
+    held in a ``KernelArgs``."""
 
     t0_s: float
     vehicles: VehicleArrays
@@ -345,14 +349,17 @@ def _throttle_mix(thr, w_mean, w_diff, th, td):
         th[i], td[i] = throttle_mix_row(thr, i, w_mean, w_diff)
 
 
-@nb.njit(cache=True, no_cpython_wrapper=True)
+@nb.njit(inline="always")
 def plant_view(plant):
-    """The ``PlantView`` of ``plant`` (a ``PlantParams``; the same arrays, not copies)."""
-    t = plant.tables
-    return PlantView(plant.rigid_body, plant.engine, plant.actuators, plant.ground,
-                     table_view(t), t.throttle_mean_weights, t.throttle_diff_weights,
-                     plant.density_inv_m3pkg, plant.origin_altitude_m, plant.dt_s,
-                     plant.ground_substeps, plant.foot_reach_m)
+    """The ``PlantView`` of ``plant`` (a ``PlantParams``; the same arrays, not copies).
+    Inlined into its callers, with or without reference counting (``borrow.field``)."""
+    t = field(plant, "tables")
+    return PlantView(field(plant, "rigid_body"), field(plant, "engine"),
+                     field(plant, "actuators"), field(plant, "ground"), table_view(t),
+                     field(t, "throttle_mean_weights"), field(t, "throttle_diff_weights"),
+                     field(plant, "density_inv_m3pkg"), field(plant, "origin_altitude_m"),
+                     field(plant, "dt_s"), field(plant, "ground_substeps"),
+                     field(plant, "foot_reach_m"))
 
 
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
@@ -479,14 +486,16 @@ def _write_log_row(logs, row, t_s, v, wind):
             logs.wind_ned_mps[row, i, j] = wind[i, j]
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
-def _run_steps(n_steps, step0, row0, d, plant):
-    """Advance all vehicles of ``d`` (a ``KernelData``; ``plant``, a ``PlantView``, is
-    ``plant_view(d.plant)``) up to ``n_steps`` steps (see the module docstring), logging from
-    row ``row0`` on. Returns (steps done, bad vehicle, bad column, largest turbulence cursor);
+@nb.njit(cache=True, _nrt=False)
+def _run_steps(n_steps, step0, row0, args):
+    """Advance all vehicles of ``args`` (a ``KernelArgs``, read without reference counting:
+    ``borrow.field``) up to ``n_steps`` steps (see the module docstring), logging from row
+    ``row0`` on. Returns (steps done, bad vehicle, bad column, largest turbulence cursor);
     (steps, -1, -1, c) when all stayed finite (steps < n_steps when the turbulence block ran
-    out)."""
-    v, wind, scr, logs = d.vehicles, d.wind, d.scratch, d.logs
+    out). The serial kernel, called from Python; ``_run_parallel`` calls it per group."""
+    v, wind, scr, logs = field(args, "vehicles"), field(args, "wind"), field(args, "scratch"), \
+        field(args, "logs")
+    plant = plant_view(field(args, "plant"))
     x, thr, defl, oot = v.x, v.throttle, v.deflection_rad, v.out_of_table
     dt, n_sub = plant.dt_s, plant.ground_substeps
     w_mean, w_diff = plant.throttle_mean_weights, plant.throttle_diff_weights
@@ -504,8 +513,8 @@ def _run_steps(n_steps, step0, row0, d, plant):
     inputs = StageInputs(th, td, defl, v.variation, v.rpm, oot)
     # every field the loop reads, read once here: each read of a record loads the whole
     # record, and LLVM's SROA pass (most of this function's compile time) splits every load
-    t0_s, foot_reach_m, actuators, engine = d.t0_s, plant.foot_reach_m, plant.actuators, \
-        plant.engine
+    t0_s, foot_reach_m, actuators, engine = field(args, "t0_s"), plant.foot_reach_m, \
+        plant.actuators, plant.engine
     cmd_surf, fault, cmd_thr = v.cmd_surfaces_rad, v.actuator_fault, v.cmd_throttle
     k2, k3, k4 = scr.k2, scr.k3, scr.k4
     log_force, log_moment, log_oot = logs.aero_force_body_N, logs.aero_moment_body_Nm, \
@@ -603,10 +612,10 @@ def _run_parallel(n_chunks, n_steps, step0, row0, d, result):
     for c in nb.prange(n_chunks):
         a, b = c * n // n_chunks, (c + 1) * n // n_chunks
         whole = box.value
-        part = KernelData(whole.t0_s, _vehicle_rows(whole.vehicles, a, b),
+        part = KernelArgs(whole.t0_s, _vehicle_rows(whole.vehicles, a, b),
                           wind_rows(whole.wind, a, b), whole.plant,
                           make_scratch(b - a, n_prop, n_feet), log_rows(whole.logs, a, b))
-        steps, i, j, w = _run_steps(n_steps, step0, row0, part, plant_view(whole.plant))
+        steps, i, j, w = _run_steps(n_steps, step0, row0, part)
         result[c, 0] = steps
         result[c, 1] = i + a if i >= 0 else -1
         result[c, 2] = j
@@ -644,7 +653,7 @@ class KernelArgsType(types.StructRef):
 class KernelArgs(structref.StructRefProxy):
     """A ``KernelData`` held by reference (the arrays are shared with the caller, not
     copied): build with ``make_kernel_args``, point at a log block with ``set_kernel_logs``,
-    run with ``run_kernel_args``."""
+    run with ``_run_steps``."""
 
 
 structref.define_proxy(KernelArgs, KernelArgsType, list(KERNEL_ARGS))
@@ -660,17 +669,9 @@ def make_kernel_args(t0_s, vehicles, wind, plant, logs):
 
 @nb.njit(cache=True)
 def set_kernel_logs(args, logs):
-    """Log rows of later ``run_kernel_args`` calls go to the block ``logs`` (an empty block
+    """Log rows of later ``_run_steps`` calls go to the block ``logs`` (an empty block
     turns recording off)."""
     args.logs = logs
-
-
-@nb.njit(cache=True)
-def run_kernel_args(n_steps, step0, args, row0):
-    """``_run_steps(n_steps, step0, row0, <args as a KernelData>, plant_view(args.plant))``."""
-    a = args
-    return _run_steps(n_steps, step0, row0, KernelData(a.t0_s, a.vehicles, a.wind, a.plant,
-                                                       a.scratch, a.logs), plant_view(a.plant))
 
 
 @nb.njit(cache=True)

@@ -81,10 +81,10 @@ from twing_sim.sim.kernel import (
     PlantParams,
     VehicleArrays,
     _run_parallel,
+    _run_steps,
     compiled_entry,
     make_kernel_args,
     make_plant_params,
-    run_kernel_args,
     set_kernel_logs,
 )
 from twing_sim.sim.log import LogBlocks
@@ -164,7 +164,7 @@ class Simulator:
         self.single = batch is None
         self.n = 1 if batch is None else int(batch)
         self.parallel = self.n >= PARALLEL_MIN_BATCH if parallel is None else bool(parallel)
-        compile_notice(_run_parallel if self.parallel else run_kernel_args)
+        compile_notice(_run_parallel if self.parallel else _run_steps)
         self.dt, self.record = float(dt), bool(record)
         self.origin_altitude_m = float(origin_altitude_m)
         self.rigid_body = RigidBodyParams.from_vehicle(vehicle)
@@ -421,7 +421,7 @@ class Simulator:
         else:  # the arguments held on the compiled side: one object to unbox per call
             result = data = None
             held = make_kernel_args(self.t0, vehicles, wind, plant, self._no_log)
-            kernel = compiled_entry(run_kernel_args, (0, 0, held, 0))
+            kernel = compiled_entry(_run_steps, (0, 0, 0, held))
             self._set_logs = compiled_entry(set_kernel_logs, (held, self._no_log))
             self._held_logs = self._no_log
         self._call = c = (self._x, wp, kernel, data, result, held)
@@ -453,7 +453,7 @@ class Simulator:
                 if logs is not self._held_logs:
                     self._set_logs(held, logs)  # pyright: ignore[reportOptionalCall]
                     self._held_logs = logs
-                steps, bad_i, bad_j, worst = kernel(k, self.steps, held, row0)
+                steps, bad_i, bad_j, worst = kernel(k, self.steps, row0, held)
             log.commit(steps)
             if sensing:
                 self._update_sensors(x_before, logs.state[row0:row0 + steps],  # pyright: ignore[reportArgumentType]

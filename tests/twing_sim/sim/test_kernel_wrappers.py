@@ -52,18 +52,18 @@ def _is_jitted(node: ast.FunctionDef | ast.AsyncFunctionDef) -> bool:
     return False
 
 
-def python_calls(source: str, names: set[str]) -> list[tuple[int, str]]:
-    """(line, name) of every call of one of ``names`` outside compiled functions."""
+def calls_of(source: str, names: set[str]) -> list[tuple[ast.Call, str, bool]]:
+    """(call, name, inside a compiled function) of every call of one of ``names``."""
     found = []
 
     def visit(node, jitted):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
             jitted = _is_jitted(node)
-        if not jitted and isinstance(node, ast.Call):
+        if isinstance(node, ast.Call):
             f = node.func
             name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", None)
             if name in names:
-                found.append((node.lineno, name))
+                found.append((node, name, jitted))
         for child in ast.iter_child_nodes(node):
             visit(child, jitted)
 
@@ -71,10 +71,15 @@ def python_calls(source: str, names: set[str]) -> list[tuple[int, str]]:
     return found
 
 
+def python_calls(source: str, names: set[str]) -> list[tuple[int, str]]:
+    """(line, name) of every call of one of ``names`` outside compiled functions."""
+    return [(c.lineno, name) for c, name, jitted in calls_of(source, names) if not jitted]
+
+
 def test_no_python_code_calls_a_function_without_its_wrapper():
     names = unwrapped_dispatchers()
     # the step's inner layers are among them (else this proves nothing)
-    assert {"_run_steps", "_stage_rows", "_vehicle_step", "_lookup_rows"} <= names
+    assert {"_stage_rows", "_vehicle_step", "_lookup_rows"} <= names
     calls = []
     for folder in SOURCES:
         for path in sorted((ROOT / folder).rglob("*.py")):
@@ -103,22 +108,8 @@ def literal_int_calls(source: str, names: set[str], constants: dict) -> list[tup
             arg.id) if isinstance(arg, ast.Name) else None
         return isinstance(value, int) and not isinstance(value, bool)
 
-    found = []
-
-    def visit(node, jitted):
-        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-            jitted = _is_jitted(node)
-        if jitted and isinstance(node, ast.Call):
-            f = node.func
-            name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", None)
-            args = [*node.args, *(k.value for k in node.keywords)]
-            if name in names and any(literal(a) for a in args):
-                found.append((node.lineno, name))
-        for child in ast.iter_child_nodes(node):
-            visit(child, jitted)
-
-    visit(ast.parse(source), False)
-    return found
+    return [(c.lineno, name) for c, name, jitted in calls_of(source, names)
+            if jitted and any(literal(a) for a in [*c.args, *(k.value for k in c.keywords)])]
 
 
 def test_compiled_code_passes_no_int_literal_to_a_compiled_function():
