@@ -406,9 +406,11 @@ class Wind:
     def step(self, t_s: float | np.ndarray, position_ned_m: np.ndarray,
              velocity_ned_mps: np.ndarray) -> np.ndarray:
         n = self.params.batch
-        pos = np.ascontiguousarray(np.broadcast_to(position_ned_m, (n, 3)), dtype=float)
-        vel = np.ascontiguousarray(np.broadcast_to(velocity_ned_mps, (n, 3)), dtype=float)
-        t = np.ascontiguousarray(np.broadcast_to(t_s, (n,)), dtype=float)
+        # copies: a broadcast view is read-only, and numba would compile wind_kernel again
+        # for read-only arrays (the step passes writeable ones)
+        pos = np.array(np.broadcast_to(position_ned_m, (n, 3)), dtype=float)
+        vel = np.array(np.broadcast_to(velocity_ned_mps, (n, 3)), dtype=float)
+        t = np.array(np.broadcast_to(t_s, (n,)), dtype=float)
         out = np.empty((n, 3))
         worst = wind_kernel(t, pos, vel, self.dt_s, self.kernel_args(), out)
         if worst >= self.blocks.rows - 2:

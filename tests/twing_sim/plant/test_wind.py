@@ -198,3 +198,19 @@ def test_seeded_determinism_and_batch_equals_singles():
             assert np.array_equal(batch[:, 0], single[:, 0])
         else:  # the others are not reset mid-run in the batch: compare before the reset
             assert np.array_equal(batch[:151, i], single[:151, 0])
+
+
+def test_step_hands_the_kernel_writeable_arrays():
+    """``Wind.step`` of one vehicle (its inputs broadcast) compiles ``wind_kernel`` for the
+    writeable arrays the simulator's step passes: numba types read-only arrays apart, and a
+    second signature would compile the wind again (issue 17 item 1)."""
+    from numba import types
+
+    from twing_sim.plant.wind import wind_kernel
+
+    wind = Wind(WindParams.from_config(speed_mps=5.0, direction_from_deg=270.0,
+                                       turbulence="moderate"), 0.004, seed=1)
+    out = wind.step(0.0, np.array([0.0, 0.0, -10.0]), np.zeros(3))
+    assert out.shape == (1, 3) and np.all(np.isfinite(out))
+    arrays = [a for sig in wind_kernel.signatures for a in sig if isinstance(a, types.Array)]
+    assert arrays and all(a.mutable for a in arrays)
