@@ -504,8 +504,8 @@ def _run_steps(n_steps, step0, row0, args):
     recording = logs.t_s.shape[0] > 0
     st = scr.stage
     fa, ma = st.loads.aero_force, st.loads.aero_moment
-    k1, xs, xn = scr.k1, scr.x_stage, scr.x_new
-    ks = (k1, scr.k2, scr.k3, scr.k4)
+    k1, k2, k3, k4, xs, xn = scr.k1, scr.k2, scr.k3, scr.k4, scr.x_stage, scr.x_new
+    ks = (k1, k2, k3, k4)
     feet, ground_z = plant.ground.foot_position_body_m, plant.ground.ground_z_ned_m
     th, td, tv = scr.throttle_mean, scr.throttle_diff, scr.t_s
     pos0, vel0, wind_now, oot0, near = scr.position0, scr.velocity0, scr.wind, \
@@ -516,7 +516,6 @@ def _run_steps(n_steps, step0, row0, args):
     t0_s, foot_reach_m, actuators, engine = field(args, "t0_s"), plant.foot_reach_m, \
         plant.actuators, plant.engine
     cmd_surf, fault, cmd_thr = v.cmd_surfaces_rad, v.actuator_fault, v.cmd_throttle
-    k2, k3, k4 = scr.k2, scr.k3, scr.k4
     log_force, log_moment, log_oot = logs.aero_force_body_N, logs.aero_moment_body_Nm, \
         logs.out_of_table
     worst = 0
