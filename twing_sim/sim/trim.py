@@ -242,6 +242,17 @@ def _attitude(q_ref: np.ndarray, tilt_y, tilt_z) -> np.ndarray:
     return quat_multiply(quat_multiply(q_ref, qy), qz)
 
 
+def _one_call(rows):
+    """A map-like ``workers`` for ``least_squares``: ``workers(fun, points)`` returns what
+    ``map(fun, points)`` would, from one ``rows`` call on all the points stacked (``rows``
+    maps (m, n) unknowns to (m, k) residuals as ``fun`` maps (n,) to (k,)). scipy evaluates
+    a finite-difference Jacobian's n points through it: one batched plant evaluation where
+    there were n (the same per-row arithmetic, so the same numbers bit for bit)."""
+    def workers(fun, points):
+        return list(rows(np.array(list(points), dtype=np.float64)))
+    return workers
+
+
 def _solve(model: PlantModel, kind: str, q_ref, velocity_ned, wind_ned, altitude_m, guess,
            airspeed) -> TrimPoint:
     velocity_ned = np.asarray(velocity_ned, dtype=float)
@@ -256,21 +267,27 @@ def _solve(model: PlantModel, kind: str, q_ref, velocity_ned, wind_ned, altitude
     # angular accelerations weighted to m/s^2 by a 0.5 m arm so both kinds count alike
     weights = np.array([1.0, 1.0, 1.0, 0.5, 0.5, 0.5]) / g
 
-    def build(z):
-        q = _attitude(q_ref, z[0], z[1])
-        x = np.concatenate([[0.0, 0.0, -altitude_m], velocity_ned, q, np.zeros(3)])
-        u = inputs_from_combinations(model, z[2], 0.0, z[3], z[4], z[5], 0.0)
+    def build(zs):
+        """States (m, 13) and inputs (m, n_u) of the unknowns' rows ``zs`` (m, 6)."""
+        x = np.zeros((len(zs), STATE_SIZE))
+        x[:, 2] = -altitude_m
+        x[:, 3:6] = velocity_ned
+        x[:, 6:10] = _attitude(q_ref, zs[:, 0], zs[:, 1])
+        u = inputs_from_combinations(model, zs[:, 2], 0.0, zs[:, 3], zs[:, 4], zs[:, 5], 0.0)
         return x, u
 
-    def residual(z):
-        x, u = build(z)
+    def residuals(zs):
+        """The weighted residual rows (m, 6) of the unknowns' rows ``zs`` (m, 6): one
+        ``derivative`` call for all of them."""
+        x, u = build(zs)
         d = model.derivative(x, u, wind_ned)
-        return np.concatenate([d[3:6], d[10:13]]) * weights
+        return np.concatenate([d[:, 3:6], d[:, 10:13]], axis=1) * weights
 
     z0 = np.clip(np.asarray(guess, dtype=float), lower + 1e-9, upper - 1e-9)
-    sol = least_squares(residual, z0, bounds=(lower, upper), x_scale=[0.1, 0.1, 0.1, 0.05,
-                        0.05, 0.05], xtol=1e-12, ftol=1e-12, gtol=1e-12, diff_step=1e-6)
-    x, u = build(sol.x)
+    sol = least_squares(lambda z: residuals(z[None])[0], z0, bounds=(lower, upper),
+                        x_scale=[0.1, 0.1, 0.1, 0.05, 0.05, 0.05], xtol=1e-12, ftol=1e-12,
+                        gtol=1e-12, diff_step=1e-6, workers=_one_call(residuals))
+    x, u = (a[0] for a in build(sol.x[None]))
     res = float(np.max(np.abs(sol.fun)) * g)
     sat = tuple(_UNKNOWNS[k] for k in range(2, 6)
                 if min(sol.x[k] - lower[k], upper[k] - sol.x[k]) < 1e-6)

@@ -79,6 +79,39 @@ def test_derivative_hands_the_kernel_writeable_arrays(model, monkeypatch):
     assert all(flags == (True, True, np.float64) for call in seen for flags in call)
 
 
+@pytest.mark.parametrize("kind", ["hover in a crosswind", "level flight"])
+def test_trim_jacobian_points_are_one_plant_call(model, monkeypatch, kind):
+    """The solver's finite-difference Jacobian evaluates its six points in one batched
+    ``derivative`` call (``trim._one_call``), not six: the same trim bit for bit as scipy's
+    own point-by-point evaluation (``map``), in well under half the plant calls."""
+    import twing_sim.sim.trim as trim
+
+    real = trim.stage_derivative
+
+    def solve():
+        calls = []
+
+        def counting(plant, xs, *arrays):
+            calls.append(len(xs))
+            return real(plant, xs, *arrays)
+
+        monkeypatch.setattr(trim, "stage_derivative", counting)
+        point = (trim_hover(model, (-4.0, 0.0, 0.0), psi_rad=0.0) if kind.startswith("hover")
+                 else trim_level(model, 20.0))
+        return point, calls
+
+    batched, batched_calls = solve()
+    monkeypatch.setattr(trim, "_one_call", lambda rows: map)  # scipy's point by point
+    single, single_calls = solve()
+    assert batched.converged and single.converged
+    for name in ("state", "inputs"):
+        assert np.array_equal(getattr(batched, name), getattr(single, name)), name
+    assert batched.residual == single.residual
+    assert set(single_calls) == {1} and 6 in batched_calls  # six Jacobian points in a call
+    assert sum(batched_calls) == sum(single_calls)  # the same points, fewer calls
+    assert len(batched_calls) < 0.5 * len(single_calls)
+
+
 def test_still_air_hover(model):
     h = trim_hover(model)
     assert h.converged and not h.saturated
