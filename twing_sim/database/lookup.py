@@ -49,7 +49,7 @@ from numba.experimental import structref
 
 from twing_sim.database.borrow import field
 from twing_sim.database.record_box import RecordBox
-from twing_sim.database.simd import WIDTH, weighted_rows8
+from twing_sim.database.simd import WIDTH, weighted_rows8, weighted_rows16, weighted_rows24
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "RATE_CASES", "AeroLoads", "AeroTables",
            "BodyAirInputs", "LookupInputs", "LookupPoint", "LookupScratch", "LookupTables",
@@ -64,8 +64,8 @@ REGIMES = ("low", "high")
 # force xyz, moment xyz; [6:30] rate case k at 6 + 6k (force xyz, moment xyz); [30:30+np] rpm,
 # [30+np:30+2np] power; then control c, deflection j at 30 + 2np + 6 (c nd + j). The parts
 # every lookup reads lead, and both bracketing deflections of a control are adjacent. Rows
-# are padded with zeros to a multiple of 8 channels plus at least 4 (the lookup reads 8
-# channels at a time, 16 for a control's 12) and start on 64-byte cache lines.
+# are padded with zeros to a multiple of 8 channels plus at least 4 (the lookup reads whole
+# 8-channel groups, 16 channels for a control's 12) and start on 64-byte cache lines.
 _C_PROP = 30
 _CHUNKS = 64  # work items of the parallel kernels (a constant: keeps them disk-cacheable)
 _COUNT_MAX = 48  # _locate counts nodes (no branches) on axes up to this length
@@ -312,9 +312,10 @@ def _accumulate(tables, scr, pt, defl, rpm, power):
     and moment, rpm/power (n_prop,); not density-scaled; ``defl`` (n_controls,) rad;
     ``tables`` a ``TableView``. True if a deflection was clamped.
 
-    scr.sums[6:] holds the channel sums sum_k w_k row_k[c] over the 16 corners, 8 channels at
-    a time (``simd.weighted_rows8``): the base, rate and propeller channels once, then per
-    control the 12 channels of its two bracketing deflections; the rates, throttle_diff and
+    scr.sums[6:] holds the channel sums sum_k w_k row_k[c] over the 16 corners, up to 24
+    channels at a time (``simd.weighted_rows24/16/8``, each channel's sum in corner order):
+    the base, rate and propeller channels once, then per control the 12 channels of its two
+    bracketing deflections (one 16-channel read); the rates, throttle_diff and
     deflection fractions weight those sums afterwards, once instead of at every corner (the
     same multilinear value).
     """
@@ -325,7 +326,13 @@ def _accumulate(tables, scr, pt, defl, rpm, power):
     nd = defl_axis.shape[0]
     c_ctrl = _C_PROP + 2 * n_prop
     acc = out[6:]
-    for c0 in range(0, c_ctrl, WIDTH):
+    c0 = 0  # the base, rate and propeller channels: 24 at a time, then 16 or 8
+    while c0 + 2 * WIDTH < c_ctrl:
+        weighted_rows24(data, nodes, w, c0, acc, c0)  # pyright: ignore[reportCallIssue]
+        c0 += 3 * WIDTH
+    if c0 + WIDTH < c_ctrl:
+        weighted_rows16(data, nodes, w, c0, acc, c0)  # pyright: ignore[reportCallIssue]
+    elif c0 < c_ctrl:
         weighted_rows8(data, nodes, w, c0, acc, c0)  # pyright: ignore[reportCallIssue]
     f0 = acc[0] + p * acc[6] + q * acc[12] + r * acc[18] + tdiff * acc[24]
     f1 = acc[1] + p * acc[7] + q * acc[13] + r * acc[19] + tdiff * acc[25]
@@ -340,8 +347,7 @@ def _accumulate(tables, scr, pt, defl, rpm, power):
         j0, j1, fd, cd = _locate(defl[ci], defl_axis)  # j1 = j0 + 1: both in 12 channels
         clamped |= cd
         o = c_ctrl + 6 * (ci * nd + j0)
-        weighted_rows8(data, nodes, w, o, acc, 0)  # pyright: ignore[reportCallIssue]
-        weighted_rows8(data, nodes, w, o + WIDTH, acc, WIDTH)  # reads 4 past: rows padded
+        weighted_rows16(data, nodes, w, o, acc, 0)  # pyright: ignore[reportCallIssue]
         a = 1.0 - fd
         f0 += a * acc[0] + fd * acc[6]
         f1 += a * acc[1] + fd * acc[7]

@@ -1,22 +1,26 @@
-"""Explicit-SIMD building block of the aero lookup, callable from ``numba.njit`` code.
+"""Explicit-SIMD building blocks of the aero lookup, callable from ``numba.njit`` code.
 
 ``weighted_rows8(data, nodes, w, col, acc, dst)`` does, for the 16 corners of an
 interpolation cell::
 
     acc[dst : dst + 8] = sum_{k = 0..15} w[k] * data[nodes[k], col : col + 8]
 
-as one 8-wide vector of float64 (AVX-512: one register; AVX2/SSE: LLVM splits it). The sum
-runs over k in order, a multiply then an add each (no fused multiply-add), so the result is
+as one 8-wide vector of float64 (AVX-512: one register; AVX2/SSE: LLVM splits it);
+``weighted_rows16`` and ``weighted_rows24`` do the same for 16 and 24 adjacent channels, one
+8-wide sum per 8 channels, all advanced together corner by corner. The sum of each channel
+runs over k in order, a multiply then an add each (no fused multiply-add), so every result is
 bit for bit the plain scalar loop ``s = 0; for k: s = s + w[k] * row_k[c]``: vectorising
-changes the speed, not the numbers.
+changes the speed, not the numbers. The wider forms are faster for the same result: each
+8-channel sum is a chain of 16 dependent adds (about 4 cycles each), and two or three chains
+advanced side by side keep the adders busy where one chain waits on itself.
 
 Why hand-written: LLVM does not vectorise the scalar form by itself. Eight accumulators over
 eight adjacent channels of each corner's row stay scalar (it cannot prove that the
 accumulator array and the table do not overlap, and with reassociation allowed it vectorises
 across the 16 corners instead, with slow gathers). Building the vector in the IR needs no
-such proof. Bounds are not checked: ``data`` must be C-contiguous 2-D float64 with ``col + 8
-<= data.shape[1]`` (the lookup pads its rows for that), ``nodes`` 16 valid row indices,
-``w`` 16 weights, ``acc`` 1-D float64 with ``dst + 8 <= acc.shape[0]``.
+such proof. Bounds are not checked: ``data`` must be C-contiguous 2-D float64 with ``col + n
+<= data.shape[1]`` (n = 8, 16, 24 channels; the lookup pads its rows for that), ``nodes`` 16
+valid row indices, ``w`` 16 weights, ``acc`` 1-D float64 with ``dst + n <= acc.shape[0]``.
 """
 
 from __future__ import annotations
@@ -26,56 +30,74 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["CORNERS", "WIDTH", "weighted_rows8"]
+__all__ = ["CORNERS", "WIDTH", "weighted_rows8", "weighted_rows16", "weighted_rows24"]
 
 WIDTH = 8  # channels per call (float64 lanes)
 CORNERS = 16  # the corners of a 4-D multilinear cell
 
 
-@intrinsic
-def weighted_rows8(typingctx, data, nodes, w, col, acc, dst):
-    """acc[dst:dst+8] = sum_k w[k] * data[nodes[k], col:col+8], k = 0..15 in order."""
-    if not (isinstance(data, types.Array) and data.ndim == 2 and data.layout == "C"
-            and data.dtype == types.float64):
-        raise TypeError("weighted_rows8: data must be a C-contiguous 2-D float64 array")
-    for name, arr in (("nodes", nodes), ("w", w), ("acc", acc)):
-        if not (isinstance(arr, types.Array) and arr.ndim == 1):
-            raise TypeError(f"weighted_rows8: {name} must be a 1-D array")
-    if w.dtype != types.float64 or acc.dtype != types.float64 or not isinstance(
-            nodes.dtype, types.Integer):
-        raise TypeError("weighted_rows8: w, acc float64 and nodes integer")
-    sig = types.void(data, nodes, w, col, acc, dst)
+def _weighted_rows(chunks: int):
+    """The intrinsic summing ``chunks`` adjacent 8-channel vectors (module docstring)."""
+    n_channels = WIDTH * chunks
+    name = f"weighted_rows{n_channels}"
 
-    def codegen(context, builder, signature, args):
-        dty, nty, wty, cty, aty, sty = signature.args
-        table = context.make_array(dty)(context, builder, args[0])
-        corners = context.make_array(nty)(context, builder, args[1])
-        weights = context.make_array(wty)(context, builder, args[2])
-        accum = context.make_array(aty)(context, builder, args[4])
-        column = context.cast(builder, args[3], cty, types.intp)
-        start = context.cast(builder, args[5], sty, types.intp)
-        vec = ir.VectorType(ir.DoubleType(), WIDTH)
-        i32 = ir.IntType(32)
-        splat_mask = ir.Constant(ir.VectorType(i32, WIDTH), [0] * WIDTH)
-        undef = ir.Constant(vec, ir.Undefined)
+    def typer(typingctx, data, nodes, w, col, acc, dst):
+        if not (isinstance(data, types.Array) and data.ndim == 2 and data.layout == "C"
+                and data.dtype == types.float64):
+            raise TypeError(f"{name}: data must be a C-contiguous 2-D float64 array")
+        for arg, arr in (("nodes", nodes), ("w", w), ("acc", acc)):
+            if not (isinstance(arr, types.Array) and arr.ndim == 1):
+                raise TypeError(f"{name}: {arg} must be a 1-D array")
+        if w.dtype != types.float64 or acc.dtype != types.float64 or not isinstance(
+                nodes.dtype, types.Integer):
+            raise TypeError(f"{name}: w, acc float64 and nodes integer")
+        sig = types.void(data, nodes, w, col, acc, dst)
 
-        def item(aryty, ary, index):
-            return cgutils.get_item_pointer(context, builder, aryty, ary, index,
-                                            wraparound=False)
+        def codegen(context, builder, signature, args):
+            dty, nty, wty, cty, aty, sty = signature.args
+            table = context.make_array(dty)(context, builder, args[0])
+            corners = context.make_array(nty)(context, builder, args[1])
+            weights = context.make_array(wty)(context, builder, args[2])
+            accum = context.make_array(aty)(context, builder, args[4])
+            column = context.cast(builder, args[3], cty, types.intp)
+            start = context.cast(builder, args[5], sty, types.intp)
+            vec = ir.VectorType(ir.DoubleType(), WIDTH)
+            i32 = ir.IntType(32)
+            splat_mask = ir.Constant(ir.VectorType(i32, WIDTH), [0] * WIDTH)
+            undef = ir.Constant(vec, ir.Undefined)
+            offsets = [ir.Constant(cgutils.intp_t, WIDTH * c) for c in range(chunks)]
 
-        total = ir.Constant(vec, [0.0] * WIDTH)
-        for k in range(CORNERS):
-            kk = ir.Constant(cgutils.intp_t, k)
-            node = context.cast(builder, builder.load(item(nty, corners, [kk])), nty.dtype,
-                                types.intp)
-            weight = builder.load(item(wty, weights, [kk]))
-            row = builder.load(builder.bitcast(item(dty, table, [node, column]),
-                                               vec.as_pointer()), align=8)
-            wide = builder.shuffle_vector(builder.insert_element(undef, weight, i32(0)), undef,
-                                          splat_mask)
-            total = builder.fadd(total, builder.fmul(wide, row))
-        builder.store(total, builder.bitcast(item(aty, accum, [start]), vec.as_pointer()),
-                      align=8)
-        return context.get_dummy_value()
+            def item(aryty, ary, index):
+                return cgutils.get_item_pointer(context, builder, aryty, ary, index,
+                                                wraparound=False)
 
-    return sig, codegen
+            totals = [ir.Constant(vec, [0.0] * WIDTH)] * chunks
+            for k in range(CORNERS):  # corner by corner, every chunk's sum one step on
+                kk = ir.Constant(cgutils.intp_t, k)
+                node = context.cast(builder, builder.load(item(nty, corners, [kk])), nty.dtype,
+                                    types.intp)
+                weight = builder.load(item(wty, weights, [kk]))
+                wide = builder.shuffle_vector(builder.insert_element(undef, weight, i32(0)),
+                                              undef, splat_mask)
+                for c in range(chunks):
+                    at = builder.add(column, offsets[c])
+                    row = builder.load(builder.bitcast(item(dty, table, [node, at]),
+                                                       vec.as_pointer()), align=8)
+                    totals[c] = builder.fadd(totals[c], builder.fmul(wide, row))
+            for c in range(chunks):
+                to = builder.add(start, offsets[c])
+                builder.store(totals[c], builder.bitcast(item(aty, accum, [to]),
+                                                         vec.as_pointer()), align=8)
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+    typer.__name__ = typer.__qualname__ = name
+    typer.__doc__ = (f"acc[dst:dst+{n_channels}] = sum_k w[k] * data[nodes[k], "
+                     f"col:col+{n_channels}], k = 0..15 in order.")
+    return intrinsic(typer)
+
+
+weighted_rows8 = _weighted_rows(1)
+weighted_rows16 = _weighted_rows(2)
+weighted_rows24 = _weighted_rows(3)

@@ -1,5 +1,5 @@
-"""twing_sim.database.simd.weighted_rows8 against the plain scalar loop it replaces, and the padded
-row layout of the aero tables that its 8-channel reads rely on."""
+"""twing_sim.database.simd.weighted_rows8/16/24 against the plain scalar loop they replace, and
+the padded row layout of the aero tables that their 8-channel reads rely on."""
 
 from __future__ import annotations
 
@@ -7,7 +7,13 @@ import numba as nb
 import numpy as np
 import pytest
 
-from twing_sim.database.simd import CORNERS, WIDTH, weighted_rows8
+from twing_sim.database.simd import (
+    CORNERS,
+    WIDTH,
+    weighted_rows8,
+    weighted_rows16,
+    weighted_rows24,
+)
 
 
 @nb.njit
@@ -15,30 +21,44 @@ def _call(data, nodes, w, col, acc, dst):
     weighted_rows8(data, nodes, w, col, acc, dst)
 
 
-def _scalar_reference(data, nodes, w, col):
+@nb.njit
+def _call16(data, nodes, w, col, acc, dst):
+    weighted_rows16(data, nodes, w, col, acc, dst)
+
+
+@nb.njit
+def _call24(data, nodes, w, col, acc, dst):
+    weighted_rows24(data, nodes, w, col, acc, dst)
+
+
+CALLS = {8: _call, 16: _call16, 24: _call24}
+
+
+def _scalar_reference(data, nodes, w, col, n=WIDTH):
     """s = 0; s = s + w_k * row_k[c] for k in order: the multiply-then-add loop, in numpy."""
-    s = np.zeros(WIDTH)
+    s = np.zeros(n)
     for k in range(CORNERS):
-        s = s + w[k] * data[nodes[k], col:col + WIDTH]
+        s = s + w[k] * data[nodes[k], col:col + n]
     return s
 
 
+@pytest.mark.parametrize("n", sorted(CALLS))
 @pytest.mark.parametrize("index_dtype", [np.uint64, np.int64, np.int32])
-def test_equals_scalar_loop_bit_for_bit(index_dtype):
+def test_equals_scalar_loop_bit_for_bit(index_dtype, n):
     rng = np.random.default_rng(5)
     data = rng.normal(size=(300, 37)) * 10.0 ** rng.integers(-6, 6, size=(300, 37))
-    acc = np.full(30, 7.0)
+    acc = np.full(40, 7.0)
     for trial in range(20):
         nodes = rng.integers(0, 300, CORNERS).astype(index_dtype)
         w = rng.random(CORNERS)
-        col, dst = int(rng.integers(0, 37 - WIDTH + 1)), int(rng.integers(0, 30 - WIDTH + 1))
+        col, dst = int(rng.integers(0, 37 - n + 1)), int(rng.integers(0, 40 - n + 1))
         before = acc.copy()
-        _call(data, nodes, w, col, acc, dst)
-        want = _scalar_reference(data, nodes.astype(np.int64), w, col)
-        assert np.array_equal(acc[dst:dst + WIDTH], want), trial
-        keep = np.ones(30, bool)
-        keep[dst:dst + WIDTH] = False
-        assert np.array_equal(acc[keep], before[keep])  # writes its 8 channels only
+        CALLS[n](data, nodes, w, col, acc, dst)
+        want = _scalar_reference(data, nodes.astype(np.int64), w, col, n)
+        assert np.array_equal(acc[dst:dst + n], want), trial
+        keep = np.ones(40, bool)
+        keep[dst:dst + n] = False
+        assert np.array_equal(acc[keep], before[keep])  # writes its n channels only
 
 
 def test_unit_weight_copies_the_row():
