@@ -16,13 +16,15 @@ rudder_diff] (``controllers.mixer``), augmented with
 LQR weights by Bryson's rule (1 / max acceptable value^2, the maxima in ``HoverWeights`` /
 ``FlightWeights``); ``control.lqr`` gives K with v_cmd = v_trim - K z. The closed-loop poles
 and, per virtual input, the loop-at-the-input gain and phase margins (that loop broken, the
-others closed) are kept with each design for the docs (``tools/design_controllers.py``).
+others closed; computed when first read) are kept with each design for the docs
+(``tools/design_controllers.py``).
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -72,7 +74,9 @@ class FlightWeights:
 class GainPoint:
     """One design: its trim, the gain K (6 x n_z), the model and what it reaches.
 
-    ``z = [x_e (kept states), integrals, a - a_trim (6 actuator lag states)]``.
+    ``z = [x_e (kept states), integrals, a - a_trim (6 actuator lag states)]``. ``margins``
+    (``loop_margins``) is computed on first use: the docs and tests read it, flying does not
+    (six frequency-response margin searches per point, ~20 % of a schedule's design time).
     """
 
     trim: TrimPoint
@@ -84,7 +88,11 @@ class GainPoint:
     a: np.ndarray
     b: np.ndarray
     poles: np.ndarray
-    margins: dict = field(default_factory=dict)
+
+    @functools.cached_property
+    def margins(self) -> dict:
+        """Per virtual input: gain margin (dB) and phase margin (deg), ``loop_margins``."""
+        return loop_margins(self)
 
 
 class Blend(NamedTuple):
@@ -158,10 +166,8 @@ def design_point(model: PlantModel, mixer: Mixer, trim: TrimPoint, tau_s: np.nda
     b[nk + ni:, :] = np.diag(1.0 / tau_s)
     gain, _, poles = control.lqr(a, b, np.diag(q_diag), np.diag(r_diag))
     v_trim = mixer.to_virtual(trim.inputs)
-    point = GainPoint(trim, float(schedule_value), tuple(kept), tuple(integrated), v_trim,
-                      np.asarray(gain), a, b, np.asarray(poles))
-    point.margins.update(loop_margins(point))
-    return point
+    return GainPoint(trim, float(schedule_value), tuple(kept), tuple(integrated), v_trim,
+                     np.asarray(gain), a, b, np.asarray(poles))
 
 
 def loop_margins(point: GainPoint) -> dict:

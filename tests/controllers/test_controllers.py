@@ -85,6 +85,21 @@ def _check_design(point):
         assert m["phase_margin_deg"] is None or m["phase_margin_deg"] >= 59.0, (name, m)
 
 
+def test_margins_are_computed_when_first_read(model, monkeypatch):
+    """A design computes its loop margins only when they are read (flying never does), once,
+    and they are ``loop_margins`` of the point."""
+    import controllers.design as design
+
+    calls = []
+    real = design.loop_margins
+    monkeypatch.setattr(design, "loop_margins", lambda point: calls.append(point) or real(point))
+    point = design_hover_schedule(model, load_vehicle("twing"), winds_mps=(3.0,)).points[0]
+    assert calls == []
+    first = point.margins
+    assert point.margins is first and calls == [point]
+    assert first == real(point) and set(first) == set(VIRTUAL_INPUTS)
+
+
 def test_hover_designs_stable_with_lqr_margins(hover_schedule):
     assert [p.schedule_value for p in hover_schedule.points] == [0.0, 2.0, 4.0, 6.096, 8.0]
     tilts = [p.trim.tilt_into_wind_rad for p in hover_schedule.points]
