@@ -294,14 +294,14 @@ def _corners(grid, pt, scr):
     return c0 or c1
 
 
-@nb.njit(**INNER_NRT)
+@nb.njit(cache=True)
 def lookup_scratch(n_prop):
     """A ``LookupScratch`` for ``n_prop`` propellers."""
     return LookupScratch(np.empty(16, np.uint64), np.empty(16),
                          np.empty(6 + max(_round_up8(_C_PROP + 2 * n_prop), 2 * WIDTH)))
 
 
-@nb.njit(**INNER_NRT)
+@nb.njit(cache=True)
 def _round_up8(n):
     return (n + WIDTH - 1) // WIDTH * WIDTH
 

@@ -310,7 +310,7 @@ def wind_kernel(t_s: np.ndarray, pos: np.ndarray, vel: np.ndarray, dt_s: float,
     return worst
 
 
-@numba.njit(cache=True, no_cpython_wrapper=True)
+@numba.njit(cache=True)
 def wind_rows(wind: WindKernel, a: int, b: int) -> WindKernel:
     """The ``WindKernel`` of vehicles a..b-1 (views of the same arrays)."""
     p, s = wind.params, wind.state

@@ -434,7 +434,7 @@ def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
     return _bad_column(xn, i)
 
 
-@nb.njit(cache=True, no_cpython_wrapper=True)
+@nb.njit(cache=True)
 def make_stage_scratch(n, n_prop, n_feet):
     """A ``StageScratch`` for ``n`` vehicles of ``n_prop`` propellers and ``n_feet`` feet."""
     s3 = np.empty((7, n, 3))
@@ -445,7 +445,7 @@ def make_stage_scratch(n, n_prop, n_feet):
                         s1[2], s1[3], s1[4], s1[5], s1[6])
 
 
-@nb.njit(cache=True, no_cpython_wrapper=True)
+@nb.njit(cache=True)
 def make_scratch(n, n_prop, n_feet):
     """A ``Scratch`` for ``n`` vehicles of ``n_prop`` propellers and ``n_feet`` feet."""
     s3 = np.empty((3, n, 3))

@@ -111,7 +111,7 @@ class LogBlocks:
         return {key: np.concatenate([getattr(p, key) for p in parts]) for key in LOG_KEYS}
 
 
-@nb.njit(cache=True, no_cpython_wrapper=True)
+@nb.njit(cache=True)
 def log_rows(logs: LogBlock, a: int, b: int) -> LogBlock:
     """The columns of vehicles a..b-1 of a block (views)."""
     return LogBlock(logs.t_s[:, a:b], logs.state[:, a:b], logs.rpm[:, a:b],
