@@ -49,7 +49,7 @@ from numba.experimental import structref
 
 from twing_sim.database.borrow import field
 from twing_sim.database.record_box import RecordBox
-from twing_sim.database.simd import WIDTH, weighted_rows8, weighted_rows16, weighted_rows24
+from twing_sim.database.simd import WIDTH, weighted_rows8, weighted_rows16
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "RATE_CASES", "AeroLoads", "AeroTables",
            "BodyAirInputs", "LookupInputs", "LookupPoint", "LookupScratch", "LookupTables",
@@ -312,8 +312,9 @@ def _accumulate(tables, scr, pt, defl, rpm, power):
     and moment, rpm/power (n_prop,); not density-scaled; ``defl`` (n_controls,) rad;
     ``tables`` a ``TableView``. True if a deflection was clamped.
 
-    scr.sums[6:] holds the channel sums sum_k w_k row_k[c] over the 16 corners, up to 24
-    channels at a time (``simd.weighted_rows24/16/8``, each channel's sum in corner order):
+    scr.sums[6:] holds the channel sums sum_k w_k row_k[c] over the 16 corners, 16 channels
+    at a time (``simd.weighted_rows16``, ``weighted_rows8`` for a last 8; each channel's sum
+    in corner order):
     the base, rate and propeller channels once, then per control the 12 channels of its two
     bracketing deflections (one 16-channel read); the rates, throttle_diff and
     deflection fractions weight those sums afterwards, once instead of at every corner (the
@@ -326,13 +327,11 @@ def _accumulate(tables, scr, pt, defl, rpm, power):
     nd = defl_axis.shape[0]
     c_ctrl = _C_PROP + 2 * n_prop
     acc = out[6:]
-    c0 = 0  # the base, rate and propeller channels: 24 at a time, then 16 or 8
-    while c0 + 2 * WIDTH < c_ctrl:
-        weighted_rows24(data, nodes, w, c0, acc, c0)  # pyright: ignore[reportCallIssue]
-        c0 += 3 * WIDTH
-    if c0 + WIDTH < c_ctrl:
+    c0 = 0  # the base, rate and propeller channels: 16 at a time, then 8
+    while c0 + WIDTH < c_ctrl:
         weighted_rows16(data, nodes, w, c0, acc, c0)  # pyright: ignore[reportCallIssue]
-    elif c0 < c_ctrl:
+        c0 += 2 * WIDTH
+    if c0 < c_ctrl:
         weighted_rows8(data, nodes, w, c0, acc, c0)  # pyright: ignore[reportCallIssue]
     f0 = acc[0] + p * acc[6] + q * acc[12] + r * acc[18] + tdiff * acc[24]
     f1 = acc[1] + p * acc[7] + q * acc[13] + r * acc[19] + tdiff * acc[25]

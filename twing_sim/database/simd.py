@@ -6,20 +6,21 @@ interpolation cell::
     acc[dst : dst + 8] = sum_{k = 0..15} w[k] * data[nodes[k], col : col + 8]
 
 as one 8-wide vector of float64 (AVX-512: one register; AVX2/SSE: LLVM splits it);
-``weighted_rows16`` and ``weighted_rows24`` do the same for 16 and 24 adjacent channels, one
-8-wide sum per 8 channels, all advanced together corner by corner. The sum of each channel
+``weighted_rows16`` does the same for 16 adjacent channels, two 8-wide sums advanced together
+corner by corner. The sum of each channel
 runs over k in order, a multiply then an add each (no fused multiply-add), so every result is
 bit for bit the plain scalar loop ``s = 0; for k: s = s + w[k] * row_k[c]``: vectorising
-changes the speed, not the numbers. The wider forms are faster for the same result: each
-8-channel sum is a chain of 16 dependent adds (about 4 cycles each), and two or three chains
-advanced side by side keep the adders busy where one chain waits on itself.
+changes the speed, not the numbers. The wider form is faster for the same result: each
+8-channel sum is a chain of 16 dependent adds (about 4 cycles each), and two chains advanced
+side by side keep the adders busy where one chain waits on itself (a cell's sums 0.86x the
+time in cache; three chains side by side were no faster).
 
 Why hand-written: LLVM does not vectorise the scalar form by itself. Eight accumulators over
 eight adjacent channels of each corner's row stay scalar (it cannot prove that the
 accumulator array and the table do not overlap, and with reassociation allowed it vectorises
 across the 16 corners instead, with slow gathers). Building the vector in the IR needs no
 such proof. Bounds are not checked: ``data`` must be C-contiguous 2-D float64 with ``col + n
-<= data.shape[1]`` (n = 8, 16, 24 channels; the lookup pads its rows for that), ``nodes`` 16
+<= data.shape[1]`` (n = 8 or 16 channels; the lookup pads its rows for that), ``nodes`` 16
 valid row indices, ``w`` 16 weights, ``acc`` 1-D float64 with ``dst + n <= acc.shape[0]``.
 """
 
@@ -30,7 +31,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["CORNERS", "WIDTH", "weighted_rows8", "weighted_rows16", "weighted_rows24"]
+__all__ = ["CORNERS", "WIDTH", "weighted_rows8", "weighted_rows16"]
 
 WIDTH = 8  # channels per call (float64 lanes)
 CORNERS = 16  # the corners of a 4-D multilinear cell
@@ -100,4 +101,3 @@ def _weighted_rows(chunks: int):
 
 weighted_rows8 = _weighted_rows(1)
 weighted_rows16 = _weighted_rows(2)
-weighted_rows24 = _weighted_rows(3)

@@ -1,4 +1,4 @@
-"""twing_sim.database.simd.weighted_rows8/16/24 against the plain scalar loop they replace, and
+"""twing_sim.database.simd.weighted_rows8/16 against the plain scalar loop they replace, and
 the padded row layout of the aero tables that their 8-channel reads rely on."""
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ from twing_sim.database.simd import (
     WIDTH,
     weighted_rows8,
     weighted_rows16,
-    weighted_rows24,
 )
 
 
@@ -26,12 +25,7 @@ def _call16(data, nodes, w, col, acc, dst):
     weighted_rows16(data, nodes, w, col, acc, dst)
 
 
-@nb.njit
-def _call24(data, nodes, w, col, acc, dst):
-    weighted_rows24(data, nodes, w, col, acc, dst)
-
-
-CALLS = {8: _call, 16: _call16, 24: _call24}
+CALLS = {8: _call, 16: _call16}
 
 
 def _scalar_reference(data, nodes, w, col, n=WIDTH):
