@@ -17,8 +17,11 @@ path's stderr lines that name compilation, and numba's own account of the child 
 compiled a second time in the process (another signature: an int literal or a read-only array
 where another call passed an int64 or a writeable one), with their exclusive seconds, and the
 lines of LLVM IR of every module numba hands LLVM to optimise (the compile work itself: the
-same in every run, where the seconds swing with the machine). Target (issue 17): cold <= 15 s to
-each first step.
+same in every run, where the seconds swing with the machine), and where the cold run's compile
+time goes: numba's typing, its lowering to LLVM IR (LLVM's share taken out), its other passes,
+and LLVM's function passes, module passes, machine code and IR parsing (each pass's seconds
+exclusive of the compiles nested in it; numba's internals, measured where they exist).
+Target (issue 17): cold <= 15 s to each first step.
 
     python benchmarks/bench_cold_start.py [--db FILE] [--repeat 1] [--paths env,scenario]
 
@@ -64,6 +67,40 @@ try:  # the size of every module LLVM optimises: its work, unlike seconds, the s
     _Library._optimize_final_module = _counted
 except (ImportError, AttributeError):  # numba's internals moved: no count
     _ir["lines"] = None
+# where the compile time goes: numba's passes (exclusive of the compiles nested in them) and
+# LLVM's share of them (function passes, module passes, machine code, parsing the IR text)
+_split = {}
+try:
+    from numba.core import compiler_machinery as _machinery
+    _run_pass = _machinery.PassManager._runPass
+    _pass_stack = []
+    def _timed_pass(self, index, pss, state):
+        start = time.perf_counter()
+        _pass_stack.append(0.0)
+        try:
+            return _run_pass(self, index, pss, state)
+        finally:
+            dt, nested = time.perf_counter() - start, _pass_stack.pop()
+            _split[pss.name()] = _split.get(pss.name(), 0.0) + dt - nested
+            if _pass_stack:
+                _pass_stack[-1] += dt
+    _machinery.PassManager._runPass = _timed_pass
+    from numba.core import codegen as _codegen
+    def _timed(owner, attr, key):
+        real = getattr(owner, attr)
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return real(*args, **kwargs)
+            finally:
+                _split[key] = _split.get(key, 0.0) + time.perf_counter() - start
+        setattr(owner, attr, timed)
+    _timed(_Library, "_optimize_functions", "llvm_function_passes")
+    _timed(_Library, "_optimize_final_module", "llvm_module_passes")
+    _timed(_Library, "_finalize_final_module", "llvm_machine_code")
+    _timed(_codegen.ll, "parse_assembly", "llvm_parse_ir")
+except (ImportError, AttributeError, NameError):  # numba's internals moved: no split
+    _split = None
 """
 _CHILD_TAIL = """
 def _compile_figures(buffer, project=("twing_sim", "controllers", "scenarios")):
@@ -89,9 +126,21 @@ def _compile_figures(buffer, project=("twing_sim", "controllers", "scenarios")):
         seen.add(name)
     out["compile_s"], out["repeat_s"] = round(out["compile_s"], 2), round(out["repeat_s"], 2)
     return out
+def _time_split(split):
+    if split is None:
+        return None
+    llvm = sum(v for k, v in split.items() if k.startswith("llvm_"))
+    out = {k: round(v, 2) for k, v in split.items() if k.startswith("llvm_")}
+    out["typing"] = round(split.get("nopython_type_inference", 0.0), 2)
+    out["lowering_numba"] = round(split.get("native_lowering", 0.0) - llvm, 2)
+    out["other_passes"] = round(sum(v for k, v in split.items() if not k.startswith("llvm_")
+                                    and k not in ("nopython_type_inference",
+                                                  "native_lowering")), 2)
+    return out
 ru = resource.getrusage(resource.RUSAGE_SELF)
 print(json.dumps({"phases": phases, "cpu_s": round(ru.ru_utime + ru.ru_stime, 3),
-                  "ir_lines": _ir["lines"], **_compile_figures(_compiles.buffer)}))
+                  "ir_lines": _ir["lines"], "split": _time_split(_split),
+                  **_compile_figures(_compiles.buffer)}))
 """
 CHILDREN = {
     "env": """
@@ -170,6 +219,11 @@ def main(argv=None) -> int:
                 d["compile_s"] for d in docs), 2)
             lines = [d["ir_lines"] for d in docs if d["ir_lines"] is not None]
             figures[f"{path}_{kind}_llvm_ir_lines"] = statistics.median(lines) if lines else None
+            splits = [d["split"] for d in docs if d.get("split")]
+            if kind == "cold" and splits:
+                for key in splits[0]:
+                    figures[f"{path}_cold_{key}_s"] = round(statistics.median(
+                        d[key] for d in splits), 2)
             rows.append((path, kind, wall, cpu, docs[-1]))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     figures["load_average_1min"] = round(load, 2)
@@ -184,6 +238,9 @@ def main(argv=None) -> int:
         if doc["repeats"]:
             print(f"  {'':<17}compiled again ({doc['repeat_s']:.1f} s): "
                   f"{', '.join(sorted(set(doc['repeats'])))}")
+        if kind == "cold" and doc.get("split"):
+            print(f"  {'':<17}compile time split (s): " + ", ".join(
+                f"{k} {v:.1f}" for k, v in doc["split"].items()))
         for line in doc["notices"]:
             print(f"  {'':<17}stderr: {line}")
     print("  target: cold <= 15 s to each first step")
