@@ -14,7 +14,8 @@ rudder_diff] (``controllers.mixer``), augmented with
   from the model).
 
 LQR weights by Bryson's rule (1 / max acceptable value^2, the maxima in ``HoverWeights`` /
-``FlightWeights``); ``control.lqr`` gives K with v_cmd = v_trim - K z. The closed-loop poles
+``FlightWeights``); ``lqr_gain`` (python-control's ``lqr``, computed without importing it)
+gives K with v_cmd = v_trim - K z. The closed-loop poles
 and, per virtual input, the loop-at-the-input gain and phase margins (that loop broken, the
 others closed; computed when first read) are kept with each design for the docs
 (``tools/design_controllers.py``).
@@ -30,10 +31,11 @@ from typing import NamedTuple
 import numpy as np
 
 from controllers.mixer import VIRTUAL_INPUTS, Mixer
-from twing_sim.sim.trim import PlantModel, TrimPoint, linearize, trim_hover, trim_level
+from twing_sim.sim.trim import PlantModel, TrimPoint, jacobians, trim_hover, trim_level
 
 __all__ = ["Blend", "FlightWeights", "GainPoint", "HoverWeights", "Schedule",
-           "design_flight_schedule", "design_hover_schedule", "design_point", "loop_margins"]
+           "design_flight_schedule", "design_hover_schedule", "design_point", "loop_margins",
+           "lqr_gain"]
 
 
 @dataclass(frozen=True)
@@ -148,12 +150,10 @@ def design_point(model: PlantModel, mixer: Mixer, trim: TrimPoint, tau_s: np.nda
                  psi_rad: float, kept: tuple[int, ...], integrated: tuple[int, ...],
                  q_diag: np.ndarray, r_diag: np.ndarray, schedule_value: float) -> GainPoint:
     """LQR at one trim point (see the module docstring)."""
-    import control
-
-    lin = linearize(model, trim)
+    a_lin, b_lin = jacobians(model, trim)
     t = _path_rotation(psi_rad)
-    a12 = t @ lin.A @ t.T
-    b12 = t @ lin.B @ mixer.matrix  # per-actuator inputs -> virtual inputs
+    a12 = t @ a_lin @ t.T
+    b12 = t @ b_lin @ mixer.matrix  # per-actuator inputs -> virtual inputs
     keep = list(kept)
     nk, ni, na = len(keep), len(integrated), 6
     a = np.zeros((nk + ni + na, nk + ni + na))
@@ -164,10 +164,28 @@ def design_point(model: PlantModel, mixer: Mixer, trim: TrimPoint, tau_s: np.nda
     a[nk + ni:, nk + ni:] = -np.diag(1.0 / tau_s)
     b = np.zeros((nk + ni + na, na))
     b[nk + ni:, :] = np.diag(1.0 / tau_s)
-    gain, _, poles = control.lqr(a, b, np.diag(q_diag), np.diag(r_diag))
+    gain, poles = lqr_gain(a, b, np.diag(q_diag), np.diag(r_diag))
     v_trim = mixer.to_virtual(trim.inputs)
     return GainPoint(trim, float(schedule_value), tuple(kept), tuple(integrated), v_trim,
                      np.asarray(gain), a, b, np.asarray(poles))
+
+
+def lqr_gain(a: np.ndarray, b: np.ndarray, q: np.ndarray,
+             r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K, closed-loop poles) of the continuous LQR: K = R^-1 B^T X with X the stabilising
+    solution of A^T X + X A - X B R^-1 B^T X + Q = 0, poles = eig(A - B K).
+
+    Computed as python-control's ``lqr`` computes it without slycot (scipy's
+    ``solve_continuous_are``, then the same solve and eigenvalues: the same numbers bit for
+    bit, ``tests/controllers/test_controllers.py``), without importing python-control (~1 s of
+    every scenario start: it imports matplotlib and scipy.signal).
+    """
+    from scipy.linalg import solve_continuous_are
+
+    x = solve_continuous_are(a, b, q, r)
+    k = np.linalg.solve(r, b.T @ x)
+    poles, _ = np.linalg.eig(a - b @ k)
+    return k, poles
 
 
 def loop_margins(point: GainPoint) -> dict:

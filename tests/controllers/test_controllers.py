@@ -11,6 +11,10 @@ own pole list.
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -83,6 +87,45 @@ def _check_design(point):
         if np.allclose(point.gain[VIRTUAL_INPUTS.index(name)], 0.0, atol=1e-9):
             continue
         assert m["phase_margin_deg"] is None or m["phase_margin_deg"] >= 59.0, (name, m)
+
+
+def test_lqr_gain_is_python_controls_lqr(hover_schedule):
+    """``lqr_gain`` gives python-control's ``lqr`` gain and closed-loop poles bit for bit
+    (without slycot python-control solves the Riccati equation with scipy, as lqr_gain does),
+    on every hover design's model and the design's own weights."""
+    import control
+
+    from controllers.design import HoverWeights, lqr_gain
+
+    w = HoverWeights()
+    q = np.diag(1.0 / np.square([w.position_m] * 2 + [w.altitude_m] + [w.velocity_mps] * 2
+                                + [w.vertical_velocity_mps] + [w.attitude_rad] * 3
+                                + [w.rate_radps] * 3 + [w.integral_m_s] * 3
+                                + [w.actuator_state] * 6))
+    r = np.diag(1.0 / np.square([w.throttle, w.throttle_diff] + [w.surface_rad] * 4))
+    for point in hover_schedule.points:
+        gain, poles = lqr_gain(point.a, point.b, q, r)
+        want_gain, _, want_poles = control.lqr(point.a, point.b, q, r)
+        assert np.array_equal(gain, want_gain) and np.array_equal(poles, want_poles)
+        assert np.array_equal(gain, point.gain)  # what the design holds
+
+
+def test_a_design_does_not_import_python_control(database):
+    """Designing and flying a controller never imports python-control (~1 s of a scenario
+    start: matplotlib and scipy.signal); only ``linearize`` and the loop margins need it."""
+    code = ("import sys\n"
+            "from twing_sim.sim.simulator import Simulator\n"
+            "from twing_sim.sim.trim import PlantModel\n"
+            "from controllers.hover import HoverController\n"
+            f"sim = Simulator.from_vehicle('twing', database={str(database)!r})\n"
+            "HoverController.design(PlantModel.from_simulator(sim), sim.vehicle, 0.008)\n"
+            "print(sorted(m for m in sys.modules if m == 'control' or m.startswith('control.')))\n")
+    root = Path(__file__).resolve().parents[2]
+    path = os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])
+    env = {**os.environ, "PYTHONPATH": path}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, timeout=600, check=True)
+    assert done.stdout.strip().splitlines()[-1] == "[]"
 
 
 def test_margins_are_computed_when_first_read(model, monkeypatch):

@@ -46,8 +46,8 @@ from twing_sim.sim.kernel import PlantParams, stage_derivative
 from twing_sim.sim.simulator import Simulator
 
 __all__ = ["ERROR_STATE_LABELS", "NOMINAL_VARIATION", "PlantModel", "TrimPoint",
-           "compose_state", "error_state", "hover_reference_quat", "level_reference_quat",
-           "linearize", "trim_hover", "trim_level"]
+           "compose_state", "error_state", "hover_reference_quat", "jacobians",
+           "level_reference_quat", "linearize", "trim_hover", "trim_level"]
 
 ERROR_STATE_LABELS = ("n_m", "e_m", "d_m", "vn_mps", "ve_mps", "vd_mps", "phi_x_rad",
                       "phi_y_rad", "phi_z_rad", "p_radps", "q_radps", "r_radps")
@@ -379,11 +379,23 @@ def _error_derivative(x: np.ndarray, xdot: np.ndarray) -> np.ndarray:
 
 def linearize(model: PlantModel, trim: TrimPoint, *, step_x: float = 1e-4,
               step_u: float = 1e-4):
-    """Jacobians of the error-state dynamics at ``trim`` by central differences; returns a
-    ``control.StateSpace`` (A 12x12, B 12 x n_u, C = I, D = 0) with labelled states and
-    inputs."""
+    """Jacobians of the error-state dynamics at ``trim`` by central differences
+    (``jacobians``); returns a ``control.StateSpace`` (A 12x12, B 12 x n_u, C = I, D = 0) with
+    labelled states and inputs."""
     import control
 
+    a, b = jacobians(model, trim, step_x=step_x, step_u=step_u)
+    nx, nu = a.shape[0], b.shape[1]
+    return control.ss(a, b, np.eye(nx), np.zeros((nx, nu)), states=list(ERROR_STATE_LABELS),
+                      inputs=list(model.input_labels), outputs=list(ERROR_STATE_LABELS))
+
+
+def jacobians(model: PlantModel, trim: TrimPoint, *, step_x: float = 1e-4,
+              step_u: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+    """(A (12, 12), B (12, n_u)): the error-state dynamics' Jacobians at ``trim`` by central
+    differences of ``derivative`` (steps ``step_x`` in the error state, ``step_u`` in the
+    inputs), as ``linearize`` returns them without building a ``control.StateSpace``
+    (python-control's import is ~1 s)."""
     nx, nu = 12, model.n_prop + model.n_surf
     x0, u0 = trim.state, trim.inputs
     dxs = np.concatenate([np.eye(nx) * step_x, -np.eye(nx) * step_x])
@@ -397,5 +409,4 @@ def linearize(model: PlantModel, trim: TrimPoint, *, step_x: float = 1e-4,
     b = (f_u[:nu] - f_u[nu:]).T / (2.0 * step_u)
     # the attitude-error kinematics: d(phi)/dt = omega - omega_ref - omega_ref x phi; with
     # omega_ref = 0 in trim it is exactly the rate error (rows 6..8 = identity on p, q, r)
-    return control.ss(a, b, np.eye(nx), np.zeros((nx, nu)), states=list(ERROR_STATE_LABELS),
-                      inputs=list(model.input_labels), outputs=list(ERROR_STATE_LABELS))
+    return a, b
