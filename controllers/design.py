@@ -175,10 +175,10 @@ def lqr_gain(a: np.ndarray, b: np.ndarray, q: np.ndarray,
     """(K, closed-loop poles) of the continuous LQR: K = R^-1 B^T X with X the stabilising
     solution of A^T X + X A - X B R^-1 B^T X + Q = 0, poles = eig(A - B K).
 
-    Computed as python-control's ``lqr`` computes it without slycot (scipy's
-    ``solve_continuous_are``, then the same solve and eigenvalues: the same numbers bit for
-    bit, ``tests/controllers/test_controllers.py``), without importing python-control (~1 s of
-    every scenario start: it imports matplotlib and scipy.signal).
+    Computed as python-control's ``lqr(..., method="scipy")`` computes it (its method without
+    slycot: scipy's ``solve_continuous_are``, then the same solve and eigenvalues; the same
+    numbers bit for bit, ``tests/controllers/test_controllers.py``), without importing
+    python-control (~1 s of every scenario start: it imports matplotlib and scipy.signal).
     """
     from scipy.linalg import solve_continuous_are
 

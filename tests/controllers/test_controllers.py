@@ -91,8 +91,8 @@ def _check_design(point):
 
 def test_lqr_gain_is_python_controls_lqr(hover_schedule):
     """``lqr_gain`` gives python-control's ``lqr`` gain and closed-loop poles bit for bit
-    (without slycot python-control solves the Riccati equation with scipy, as lqr_gain does),
-    on every hover design's model and the design's own weights."""
+    (its scipy method, the one it uses without slycot: the Riccati equation solved by scipy,
+    as lqr_gain does), on every hover design's model and the design's own weights."""
     import control
 
     from controllers.design import HoverWeights, lqr_gain
@@ -105,7 +105,7 @@ def test_lqr_gain_is_python_controls_lqr(hover_schedule):
     r = np.diag(1.0 / np.square([w.throttle, w.throttle_diff] + [w.surface_rad] * 4))
     for point in hover_schedule.points:
         gain, poles = lqr_gain(point.a, point.b, q, r)
-        want_gain, _, want_poles = control.lqr(point.a, point.b, q, r)
+        want_gain, _, want_poles = control.lqr(point.a, point.b, q, r, method="scipy")
         assert np.array_equal(gain, want_gain) and np.array_equal(poles, want_poles)
         assert np.array_equal(gain, point.gain)  # what the design holds
 
