@@ -314,11 +314,10 @@ def _accumulate(tables, scr, pt, defl, rpm, power):
 
     scr.sums[6:] holds the channel sums sum_k w_k row_k[c] over the 16 corners, 16 channels
     at a time (``simd.weighted_rows16``, ``weighted_rows8`` for a last 8; each channel's sum
-    in corner order):
-    the base, rate and propeller channels once, then per control the 12 channels of its two
-    bracketing deflections (one 16-channel read); the rates, throttle_diff and
-    deflection fractions weight those sums afterwards, once instead of at every corner (the
-    same multilinear value).
+    in corner order): the base, rate and propeller channels once, then per control the 12
+    channels of its two bracketing deflections (one 16-channel read); the rates,
+    throttle_diff and deflection fractions weight those sums afterwards, once instead of at
+    every corner (the same multilinear value).
     """
     data, nodes, w, out = tables.rows, scr.nodes, scr.weights, scr.sums
     defl_axis, n_prop = tables.deflection_rad, tables.n_prop
