@@ -3,12 +3,19 @@
 The database files (docs/database_schema.md) are NetCDF4 (HDF5) written by xarray through
 h5netcdf. Opening one with xarray costs ~2 s in a fresh process (its import, and the dask
 import it triggers when dask is installed) and ~0.25 s after that; ``read_netcdf`` reads the
-same file through h5netcdf alone in ~0.1 s, with the decoding xarray applies to what its
+same file with h5py in ~0.05 s, with the decoding xarray applies to what its
 writer stores: a float variable's ``_FillValue`` becomes NaN, variable-length strings become
 ``str`` arrays, and the ``_FillValue`` and ``coordinates`` attributes are dropped from
 ``attrs`` (xarray moves them to ``encoding``/``coords``). Any other CF encoding
 (``scale_factor``, ``add_offset``, times, a fill value of an integer variable) is refused: the
 database writer stores none.
+
+The dimension names come from netCDF-4's own attributes where the file has them
+(``_Netcdf4Dimid`` on each dimension, ``_Netcdf4Coordinates`` on each variable: h5netcdf, hence
+xarray, writes both); h5netcdf resolves them through HDF5 dimension-scale references instead,
+~3/4 of its time on a database file (0.15 of 0.2 s). A file without them on some variable
+(netCDF-C writes them only where it needs to) is read through h5netcdf. Attributes are
+decoded by h5netcdf's own ``Attributes`` either way.
 
 ``StoredFile`` holds the result and offers what the readers use of an ``xarray.Dataset``:
 ``attrs``, ``variables``, ``data_vars``, ``file[name]`` (a ``StoredVariable``: ``dims``,
@@ -106,6 +113,75 @@ def _decoded(name: str, values: np.ndarray, attrs: dict) -> np.ndarray:
 def read_netcdf(path: str | Path) -> StoredFile:
     """Every variable and attribute of the NetCDF4 file ``path`` into memory (the file is
     closed again), decoded as xarray decodes what its writer stores (module docstring)."""
+    import h5py
+    from h5netcdf.attrs import Attributes
+
+    with h5py.File(Path(path), "r") as f:
+        datasets = {n: d for n, d in f.items() if isinstance(d, h5py.Dataset)}
+        dims = _dimension_names(datasets)
+        if dims is None:
+            return _read_h5netcdf(path)
+        attrs = dict(Attributes(f.attrs, None, h5py).items())
+        variables, coords = {}, set()
+        for name, d in datasets.items():
+            if name in dims.pure:
+                continue
+            raw = dict(Attributes(d.attrs, None, h5py).items())
+            variables[name] = _variable(name, dims.of(d), d[...], raw, coords)
+    return StoredFile(attrs, variables, frozenset(coords))
+
+
+@dataclass(frozen=True)
+class _Dimensions:
+    """The file's dimension ids -> names, and the dimensions that are not variables."""
+
+    names: Mapping[int, str]
+    pure: frozenset[str]
+
+    def of(self, dataset) -> tuple[str, ...]:
+        return tuple(self.names[int(i)] for i in dataset.attrs["_Netcdf4Coordinates"])
+
+
+#: the NAME h5netcdf and netCDF-C give a dimension that has no coordinate variable
+_PURE_DIMENSION = b"This is a netCDF dimension but not a netCDF variable"
+
+
+def _dimension_names(datasets) -> _Dimensions | None:
+    """The dimension names of a file's root ``datasets`` (name -> h5py Dataset) by netCDF-4's
+    dimension ids, or None where a variable or dimension does not carry them."""
+    names, pure = {}, set()
+    for name, d in datasets.items():
+        a = d.attrs
+        if a.get("CLASS") == b"DIMENSION_SCALE":
+            if "_Netcdf4Dimid" not in a:
+                return None
+            names[int(a["_Netcdf4Dimid"])] = name
+            if bytes(a.get("NAME", b"")).startswith(_PURE_DIMENSION):
+                pure.add(name)
+                continue
+        if "_Netcdf4Coordinates" not in a:
+            return None
+    dims = _Dimensions(names, frozenset(pure))
+    try:
+        for name, d in datasets.items():
+            if name not in pure:
+                dims.of(d)
+    except KeyError:  # an id that no dimension carries
+        return None
+    return dims
+
+
+def _variable(name: str, dims: tuple[str, ...], values: np.ndarray, raw: dict,
+              coords: set) -> StoredVariable:
+    """One variable decoded (``_decoded``), its decoded attributes dropped from ``attrs``
+    and the names in its ``coordinates`` attribute added to ``coords``."""
+    coords.update(str(raw.get("coordinates", "")).split())
+    return StoredVariable(dims, _decoded(name, np.asarray(values), raw),
+                          {k: v for k, v in raw.items() if k not in _DECODED})
+
+
+def _read_h5netcdf(path: str | Path) -> StoredFile:
+    """``read_netcdf`` through h5netcdf's dimension lookup (any netCDF-4 file)."""
     import h5netcdf
 
     variables, coords = {}, set()
@@ -113,8 +189,5 @@ def read_netcdf(path: str | Path) -> StoredFile:
         attrs = {k: f.attrs[k] for k in f.attrs}
         for name, var in f.variables.items():
             raw = {k: var.attrs[k] for k in var.attrs}
-            coords.update(str(raw.get("coordinates", "")).split())
-            variables[name] = StoredVariable(
-                tuple(var.dimensions), _decoded(name, np.asarray(var[...]), raw),
-                {k: v for k, v in raw.items() if k not in _DECODED})
+            variables[name] = _variable(name, tuple(var.dimensions), var[...], raw, coords)
     return StoredFile(attrs, variables, frozenset(coords))
