@@ -20,6 +20,16 @@ conditions that share a mesh do): ``*_system_cpu_ms`` and ``*_system_shared_mesh
 
 Prints a table, then as its last line one JSON object:
 {"benchmark": "panel", "figures": {...}, "peer": null}
+
+With ``--threads-ab ROUNDS`` it compares instead the default threads with one thread (issue
+17: the default must never be slower), in one process so that the machine's swings between
+processes cancel: each round solves both conditions on the medium grid on numba's default
+thread count, then on one (``numba.set_num_threads(1)``; the solver's BLAS runs on one thread
+either way); ``--busy N`` starts N busy-looping processes beside it first (the load of other
+work). A table of medians and of the median paired ratio default / one, then one JSON line:
+{"benchmark": "panel_threads", "figures": {...}, "peer": "one thread"}
+
+    python benchmarks/bench_panel.py --threads-ab 15 [--busy 0|1|2|3]
 """
 
 from __future__ import annotations
@@ -70,8 +80,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--grids", default="coarse,medium,fine")
+    ap.add_argument("--threads-ab", type=int, default=0, metavar="ROUNDS",
+                    help="compare the default threads with one thread instead (module doc)")
+    ap.add_argument("--busy", type=int, default=0,
+                    help="with --threads-ab: busy-looping processes beside it")
     args = ap.parse_args(argv)
     configure_threads()  # before the first parallel kernel: idle OpenMP threads asleep
+    if args.threads_ab:
+        return threads_ab(args.threads_ab, args.busy)
     geom = load_vehicle("twing").aero
     models = tuple(P.discretise(p) for p in geom.propellers)
     figures, rows, systems = {}, [], []
@@ -131,6 +147,55 @@ def main(argv=None) -> int:
     print(f"  threads: {threads}")
     print(json.dumps({"benchmark": "panel", "figures": figures, "threads": threads,
                       "peer": None}))
+    return 0
+
+
+def threads_ab(rounds: int, busy: int) -> int:
+    """``--threads-ab``: default threads vs one thread, interleaved in this process."""
+    import subprocess
+
+    import numba
+
+    geom = load_vehicle("twing").aero
+    models = tuple(P.discretise(p) for p in geom.propellers)
+    st = CaseSettings(grid="medium")
+    default = numba.get_num_threads()
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(busy)]
+    try:
+        for cond in CONDITIONS.values():  # compiled and warm on both counts
+            for n in (default, 1):
+                numba.set_num_threads(n)
+                solve_condition(geom, cond, st, models)
+        wall = {(c, n): [] for c in CONDITIONS for n in (default, 1)}
+        for _ in range(rounds):
+            for n in (default, 1):
+                numba.set_num_threads(n)
+                for cname, cond in CONDITIONS.items():
+                    t0 = time.perf_counter()
+                    solve_condition(geom, cond, st, models)
+                    wall[(cname, n)].append(time.perf_counter() - t0)
+        load = os.getloadavg()[0]
+    finally:
+        numba.set_num_threads(default)
+        for proc in procs:
+            proc.kill()
+            proc.wait()
+    figures = {"rounds": rounds, "busy_processes": busy, "numba_threads": default,
+               "load_average_1min": round(load, 2)}
+    print(f"Panel method, medium grid: {default} numba threads (default) vs 1, {rounds} "
+          f"interleaved rounds in one process, {busy} busy processes beside (load {load:.1f})")
+    print(f"  {'condition':<16} {'default ms':>10} {'one ms':>8} {'default/one':>11}")
+    for cname in CONDITIONS:
+        d, o = wall[(cname, default)], wall[(cname, 1)]
+        ratio = statistics.median(a / b for a, b in zip(d, o, strict=True))
+        figures[f"{cname}_default_ms"] = round(1e3 * statistics.median(d), 1)
+        figures[f"{cname}_one_ms"] = round(1e3 * statistics.median(o), 1)
+        figures[f"{cname}_default_over_one"] = round(ratio, 3)
+        print(f"  {cname:<16} {1e3 * statistics.median(d):>10.1f} "
+              f"{1e3 * statistics.median(o):>8.1f} {ratio:>11.2f}")
+    print("  target (issue 17): default / one <= 1 (never slower)")
+    print(json.dumps({"benchmark": "panel_threads", "figures": figures,
+                      "peer": "one thread"}))
     return 0
 
 
