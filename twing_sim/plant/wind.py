@@ -59,6 +59,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from twing_sim.plant.arrays import kernel_array
 from twing_sim.plant.random_streams import (
     NormalBlocks,
     SeedLike,
@@ -406,11 +407,9 @@ class Wind:
     def step(self, t_s: float | np.ndarray, position_ned_m: np.ndarray,
              velocity_ned_mps: np.ndarray) -> np.ndarray:
         n = self.params.batch
-        # copies: a broadcast view is read-only, and numba would compile wind_kernel again
-        # for read-only arrays (the step passes writeable ones)
-        pos = np.array(np.broadcast_to(position_ned_m, (n, 3)), dtype=float)
-        vel = np.array(np.broadcast_to(velocity_ned_mps, (n, 3)), dtype=float)
-        t = np.array(np.broadcast_to(t_s, (n,)), dtype=float)
+        pos = kernel_array(position_ned_m, (n, 3))  # writeable, as the step passes them
+        vel = kernel_array(velocity_ned_mps, (n, 3))
+        t = kernel_array(t_s, (n,))
         out = np.empty((n, 3))
         worst = wind_kernel(t, pos, vel, self.dt_s, self.kernel_args(), out)
         if worst >= self.blocks.rows - 2:

@@ -39,6 +39,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from twing_sim.database.lookup import AeroTables
+from twing_sim.plant.arrays import kernel_array
 from twing_sim.plant.engine import EngineParams
 from twing_sim.plant.quaternion import quat_from_axis_angle, quat_multiply, quat_to_matrix
 from twing_sim.plant.rigid_body import STATE_SIZE, RigidBodyParams
@@ -152,23 +153,15 @@ class PlantModel:
         """f(x, u): the Simulator's stage derivative (class docstring for the shapes)."""
         xs = np.asarray(x, dtype=np.float64)
         single = xs.ndim == 1
-        x2 = _owned(xs.reshape(-1, STATE_SIZE))
+        x2 = kernel_array(xs.reshape(-1, STATE_SIZE))
         n, n_prop = len(x2), self.n_prop
         u2 = np.broadcast_to(np.asarray(u, dtype=np.float64), (n, n_prop + self.n_surf))
-        thr = _owned(np.clip(u2[:, :n_prop], 0.0, 1.0))
-        defl = _owned(u2[:, n_prop:])
-        wind = _owned(np.broadcast_to(np.asarray(wind_ned_mps, dtype=np.float64), (n, 3)))
-        var = _owned(np.broadcast_to(self.variation, (n, 5)))
+        thr = kernel_array(np.clip(u2[:, :n_prop], 0.0, 1.0))
+        defl = kernel_array(u2[:, n_prop:])
+        wind = kernel_array(wind_ned_mps, (n, 3))
+        var = kernel_array(self.variation, (n, 5))
         out = stage_derivative(self.plant, x2, wind, thr, defl, var)[0]
         return out[0] if single else out
-
-
-def _owned(a: np.ndarray) -> np.ndarray:
-    """``a`` as a writeable C-contiguous float64 array (copied where it is not one). numba
-    types a read-only array (a broadcast view, the frozen ``variation``) apart from a
-    writeable one: handed one, ``stage_derivative`` and the whole stage evaluation below it
-    would compile a second time (~10 s of a fresh install)."""
-    return np.require(a, np.float64, ("C_CONTIGUOUS", "WRITEABLE"))
 
 
 @dataclass(frozen=True)
