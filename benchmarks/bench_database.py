@@ -6,8 +6,8 @@ with a pool of ``--workers`` single-threaded processes, which are started and wa
 (numba caches loaded) first, so the figure is the steady build rate; then extrapolates to
 the default envelope's condition count and writes a zero-filled file of the default
 envelope's shape to give its exact size (the file is not compressed).
-Reference: the paper's 4300 conditions took ~2 h (1.7 s each); DESIGN.md aims at <= 72 s
-on 2 cores.
+Reference: the paper's 4300 conditions took ~2 h (1.7 s each); the full default database's
+target is <= 36 s on 2 cores (issue 17; the design's first aim was 72 s).
 
     python benchmarks/bench_database.py [--workers N] [--grid medium] [--envelope test]
 

@@ -87,7 +87,8 @@ def main() -> int:
     print(f"  {f'vector env, {args.num_envs} sub-envs':<34} {t_vector * 1e3:>9.3f} ms "
           f"{args.num_envs / t_vector:>12,.0f}")
     print(f"  {'Pendulum-v1 (peer, make)':<34} {t_peer * 1e6:>9.2f} us {1.0 / t_peer:>12,.0f}")
-    print("  targets: single >= 20,000 steps/s; vector (256) >= 250,000 env-steps/s")
+    print("  targets: single >= 20,000 steps/s; vector (256) >= 400,000 env-steps/s "
+          "(issue 17; was 250,000)")
     print(json.dumps({"benchmark": "env", "figures": figures,
                       "peer": {"name": "Pendulum-v1", "steps_per_s": round(1.0 / t_peer)}}))
     return 0

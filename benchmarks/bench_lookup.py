@@ -176,7 +176,8 @@ def main() -> int:
         print(f"  {name:<27} {n:>6} {s * 1e6:>9.2f} us {s * 1e6 / n:>9.3f} us")
     print(f"  (N >= {PARALLEL_MIN_BATCH}: Python API and parallel kernel on "
           f"{nb.get_num_threads()} numba threads)")
-    print("  targets: <= 20 us for one vehicle through the Python API, <= 5 ms for N = 10,000")
+    print("  targets: <= 20 us for one vehicle through the Python API, <= 4 ms for N = 10,000 "
+          "(issue 17; was 5 ms)")
     print(json.dumps({"benchmark": "lookup", "figures": figures, "peer": None}))
     return 0
 

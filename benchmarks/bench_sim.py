@@ -186,7 +186,8 @@ def main() -> int:
                         (f"twing-sim run(n), batch {BATCH} (vehicle-steps)", batch_rate)):
         ratio = f"{rate / ref:>10.2f}x" if ref and rate else f"{'-':>11}"
         print(f"  {label:<44}{rate or float('nan'):>14,.0f}{ratio}")
-    print(f"  targets: sim.step >= 1.0 x JSBSim; batch {BATCH} >= 300,000 vehicle-steps/s")
+    print(f"  targets (issue 17): sim.step >= 1.5 x JSBSim airborne; batch {BATCH} >= "
+          "600,000 vehicle-steps/s on 2 cores")
     print(json.dumps({"benchmark": "sim", "figures": figures, "peer": peer}))
     return 0
 
