@@ -114,9 +114,12 @@ class Schedule:
     points: tuple[GainPoint, ...]
     tau_s: np.ndarray  # (6,) actuator lag time constants of the virtual inputs
 
-    @property
+    @functools.cached_property
     def values(self) -> np.ndarray:
-        return np.array([p.schedule_value for p in self.points])
+        """The points' schedule values (made once: ``weights`` reads them at every update)."""
+        values = np.array([p.schedule_value for p in self.points])
+        values.flags.writeable = False
+        return values
 
     def weights(self, s: float) -> Blend:
         """The two points around ``s`` and the weight of the upper one (clamped ends)."""

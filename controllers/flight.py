@@ -23,7 +23,7 @@ from controllers.design import Schedule, design_flight_schedule, design_hover_sc
 from controllers.hover import HoverController, HoverReference, state_vector
 from controllers.lqr import ScheduledLqr
 from controllers.mixer import Mixer
-from twing_sim.sim.simulator import Commands, State
+from twing_sim.sim.simulator import Commands, State, compiled_entry
 from twing_sim.sim.trim import PlantModel
 
 __all__ = ["CruiseController", "FlightReference", "TrackTarget", "TransitionController"]
@@ -85,6 +85,7 @@ class CruiseController:
         self.law = ScheduledLqr(schedule, mixer, dt_s)
         self.n_prop, self.dt_s = n_prop, float(dt_s)
         self._quats = np.stack([p.trim.state[6:10] for p in schedule.points])
+        self._kernel = None  # _reference_kernel's compiled entry, from the first call on
         self.reset()
 
     @classmethod
@@ -100,10 +101,12 @@ class CruiseController:
         if self.track_point is None:
             self.track_point = np.array(x[0:3], dtype=np.float64)
         out = np.empty(13)
-        _reference_kernel(self._quats, self.law.schedule.weights(ref.airspeed_mps),
-                          TrackTarget(float(ref.heading_rad), float(ref.airspeed_mps),
-                                      float(ref.down_m)),
-                          np.ascontiguousarray(x, dtype=np.float64), self.track_point, out)
+        args = (self._quats, self.law.schedule.weights(ref.airspeed_mps),
+                TrackTarget(float(ref.heading_rad), float(ref.airspeed_mps), float(ref.down_m)),
+                np.ascontiguousarray(x, dtype=np.float64), self.track_point, out)
+        if self._kernel is None:  # skip numba's per-call dispatch from the second call on
+            self._kernel = compiled_entry(_reference_kernel, args)
+        self._kernel(*args)
         return out
 
     def match(self, estimate: State, ref: FlightReference, inputs_now) -> None:

@@ -213,8 +213,7 @@ def run_scenario(scenario: Scenario | str | Path, *, database=None, seed: int | 
             touchdown = i
         if touchdown is not None:
             cmd = idle
-        inputs.append(np.concatenate([np.broadcast_to(cmd.throttle, (design.n_prop,)),
-                                      np.broadcast_to(cmd.surfaces_rad, (design.n_surf,))]))
+        inputs.append(_per_actuator(cmd, design.n_prop, design.n_surf))
         try:
             sim.step_arrays(cmd.throttle, cmd.surfaces_rad, k)
             state = sim.state()
@@ -268,6 +267,13 @@ def _notify(sc: Scenario, sim: Simulator, controller, t: float) -> None:
         if f.kind == "engine-out" and f.start_s + ENGINE_FAILURE_REPORT_DELAY_S <= t < f.end_s \
                 and hasattr(controller, "notify_engine_failure"):
             controller.notify_engine_failure(sim.vehicle.propeller_names.index(f.target))
+
+
+def _per_actuator(cmd: Commands, n_prop: int, n_surf: int) -> np.ndarray:
+    """(n_prop + n_surf,) the commands per actuator (a broadcast only where one is needed)."""
+    t, s = cmd.throttle, cmd.surfaces_rad
+    return np.concatenate([t if t.shape == (n_prop,) else np.broadcast_to(t, (n_prop,)),
+                           s if s.shape == (n_surf,) else np.broadcast_to(s, (n_surf,))])
 
 
 def _ref_position(ref) -> np.ndarray:

@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 __all__ = ["Commands", "SimulationDiverged", "State"]
+
+
+def _all_finite(a: np.ndarray) -> bool:
+    """Whether every value of ``a`` is finite; a few values (one vehicle's commands, made at
+    every controller update) through Python's floats, ~5x faster than numpy's reduction."""
+    if a.size <= 32:
+        return all(map(math.isfinite, a.ravel().tolist()))
+    return bool(np.isfinite(a).all())
 
 
 def _frozen(a) -> np.ndarray:
@@ -29,7 +38,7 @@ class Commands:
     def __post_init__(self) -> None:
         for name in ("throttle", "surfaces_rad"):
             a = _frozen(getattr(self, name))
-            if not np.all(np.isfinite(a)):
+            if not _all_finite(a):
                 raise ValueError(f"Commands.{name}: expected finite values, got {a.tolist()!r}")
             object.__setattr__(self, name, a)
 

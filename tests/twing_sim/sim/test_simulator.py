@@ -33,6 +33,12 @@ def test_public_names():
     assert np.all(c.throttle == 0.0) and np.all(c.surfaces_rad == 0.0)
     with pytest.raises(ValueError, match="throttle"):
         Commands(throttle=[np.nan, 0.0])
+    # every size and kind of non-finite value (a few values are checked through Python's
+    # floats, a batch through numpy)
+    for bad in (np.inf, [0.0, -np.inf], np.full((64, 2), 0.5) + np.eye(64, 2) * np.nan):
+        with pytest.raises(ValueError, match="surfaces_rad"):
+            Commands(surfaces_rad=bad)
+    assert Commands(surfaces_rad=np.full((64, 4), 0.1)).surfaces_rad.shape == (64, 4)
     import twing_sim
     assert twing_sim.Simulator is Simulator and twing_sim.State is State
     assert twing_sim.Commands is Commands
