@@ -325,6 +325,7 @@ class EnvCore:
                                          self.k_rate, self.inertia, self.alloc)
         self._obs_params = ObserveParams(task.kernel_args(), limits.kernel_args(),
                                          float(self.ground_z), self.surf_half)
+        self._bound: tuple | None = None  # the simulator arrays the kernels are bound to
 
     # ----------------------------------------------------------------- set-up
     def _hover_loads(self, throttle, surfaces):
@@ -394,9 +395,17 @@ class EnvCore:
         self._bind()
 
     def _bind(self) -> None:
-        """Cache the kernels' argument tuples and compiled entries (the simulator's arrays
-        are only replaced by ``Simulator.reset``, which precedes ``reset_envs``)."""
+        """Cache the kernels' argument tuples and compiled entries, again only where the
+        simulator's live arrays were replaced (``Simulator.reset``; ``reset_vehicles``, a
+        vector env's per-episode reset, keeps them): a compiled entry costs numba's typing of
+        every argument (~1 ms)."""
         sim = self.sim
+        live = (sim.state_array, sim.throttle_array, sim.deflection_array)
+        bases = tuple(a.base for a in live)  # the views' arrays: the simulator's own
+        if self._bound is not None and all(a is b for a, b in zip(bases, self._bound,
+                                                                   strict=True)):
+            return
+        self._bound = bases
         self._state = sim.state_array
         self._cmd_out = CommandOut(self.throttle, self.surfaces)
         self._cmd = compiled_entry(commands_kernel, (self._cmd_params, np.zeros(

@@ -162,11 +162,13 @@ class WindParams:
         return self.steady_ned_mps.shape[0]
 
     def kernel_args(self, ground_z_ned_m: float = 0.0) -> WindKernelParams:
-        """The ``params`` record of ``wind_kernel`` over a ground plane at ``ground_z_ned_m``."""
-        return WindKernelParams(self.steady_ned_mps, self.gust_start_s, self.gust_duration_s,
-                                self.gust_hold_s, self.gust_peak_ned_mps, self.w20_mps,
-                                float(self.airspeed_floor_mps), float(self.altitude_floor_m),
-                                float(ground_z_ned_m))
+        """The ``params`` record of ``wind_kernel`` over a ground plane at ``ground_z_ned_m``;
+        its arrays writeable and C-contiguous (``kernel_array``), so that the record's numba
+        type is the same for every ``WindParams`` of a batch."""
+        return WindKernelParams(*(kernel_array(a) for a in (
+            self.steady_ned_mps, self.gust_start_s, self.gust_duration_s, self.gust_hold_s,
+            self.gust_peak_ned_mps, self.w20_mps)), float(self.airspeed_floor_mps),
+            float(self.altitude_floor_m), float(ground_z_ned_m))
 
     @classmethod
     def from_config(cls, *, steady_ned_mps: tuple[float, float, float] | None = None,

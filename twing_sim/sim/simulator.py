@@ -416,7 +416,14 @@ class Simulator:
             chunks = min(self.n, 4 * nb.get_num_threads())
             result = np.zeros((chunks, 4), dtype=np.int64)
             data = KernelData(self.t0, vehicles, wind, plant, None, self._no_log)
-            kernel = compiled_entry(_run_parallel, (chunks, 0, 0, 0, data, result))
+            if c is not None and c[0] is self._x and len(c[4]) == chunks:
+                # only the wind parameters were replaced (a vector env's episode resets): the
+                # record's types are those of the entry (``WindParams.kernel_args``' arrays
+                # are C-contiguous float64 like the simulator's own), so the entry holds
+                # without numba typing every array again (~1 ms)
+                kernel = c[2]
+            else:
+                kernel = compiled_entry(_run_parallel, (chunks, 0, 0, 0, data, result))
             held = None
         else:  # the arguments held on the compiled side: one object to unbox per call
             result = data = None

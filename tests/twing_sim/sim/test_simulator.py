@@ -148,3 +148,42 @@ def test_parallel_divergence_and_initial_state(database):
     s = sim.run(250)  # 1 s at dt = 4 ms: clear of the ground, moving north
     np.testing.assert_allclose(s.t_s, 3.0)
     assert np.all(s.position_ned_m[:, 0] > 5.0) and np.all(s.position_ned_m[:, 2] < -40.0)
+
+
+def test_new_wind_params_keep_the_parallel_kernel_entry(database):
+    """A vector env replaces the wind parameters at every episode reset; the parallel run
+    keeps its compiled entry (no numba typing of the whole record again), which is right
+    only while the new record has the entry's types: checked here with parameter arrays
+    that numba would type apart (Fortran-ordered, read-only), and the flight against a
+    simulator given those parameters from the start."""
+    import numba as nb
+
+    from twing_sim.sim.kernel import _run_parallel
+
+    n = 8
+    start = State(0.0, [0.0, 0.0, -50.0], [8.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0],
+                  [0.0, 0.0, 0.0], np.zeros(2), np.zeros(4))
+    base = WindParams.from_config(batch=n)
+    steady = np.asfortranarray(np.tile([-3.0, 1.0, 0.0], (n, 1)))  # (n, 3), Fortran order
+    w20 = np.full(n, 2.0)
+    w20.flags.writeable = False
+    new = dataclasses.replace(base, steady_ned_mps=steady, w20_mps=w20)
+    assert not steady.flags.c_contiguous and not w20.flags.writeable
+    sim = _sim(database, batch=n, parallel=True, wind=base, seed=3)
+    sim.reset(start)
+    sim.run(5)
+    entry = sim._call[2]
+    sim.set_wind_params(new)
+    sim.run(20)
+    assert sim._call[2] is entry
+    chunks, data, result = len(sim._call[4]), sim._call[3], sim._call[4]
+    sig = tuple(nb.typeof(a) for a in (chunks, 0, 0, 0, data, result))
+    assert _run_parallel.overloads[sig].entry_point is entry  # the types the entry was made for
+    ref = _sim(database, batch=n, parallel=True, wind=base, seed=3)
+    ref.reset(start)
+    ref.run(5)
+    ref._call = None  # the new parameters through a freshly typed entry
+    ref.set_wind_params(dataclasses.replace(new, steady_ned_mps=np.ascontiguousarray(steady),
+                                            w20_mps=w20.copy()))
+    ref.run(20)
+    assert np.array_equal(sim.state_array, ref.state_array)
