@@ -17,8 +17,8 @@ import numba as nb
 import numpy as np
 
 __all__ = [
-    "quat_about_axis", "quat_conjugate", "quat_from_axis_angle", "quat_from_matrix",
-    "quat_multiply", "quat_normalize", "quat_rotate", "quat_rotate_inverse", "quat_to_matrix",
+    "quat_conjugate", "quat_from_axis_angle", "quat_from_matrix", "quat_multiply",
+    "quat_normalize", "quat_rotate", "quat_rotate_inverse", "quat_to_matrix",
     "rotation_entries",
 ]
 
@@ -133,19 +133,6 @@ def quat_from_matrix(r) -> np.ndarray:
     q = np.where(q[:, :1] < 0.0, -q, q)
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
     return q.reshape(r.shape[:-2] + (4,))
-
-
-def quat_about_axis(k: int, angle_rad) -> np.ndarray:
-    """Rotation by ``angle_rad`` about coordinate axis ``k`` (0: x, 1: y, 2: z), (..., 4): the
-    numbers of ``quat_from_axis_angle`` of that unit axis bit for bit (its zero components
-    are sin(angle/2) * 0, signed as there), without its normalisation of a general axis (~4x
-    the time: trim builds its attitudes with this at every residual evaluation)."""
-    half = 0.5 * _f(angle_rad)[..., None]
-    s = np.sin(half)
-    zero = s * 0.0
-    parts = [np.cos(half), zero, zero, zero]
-    parts[k + 1] = s
-    return np.concatenate(parts, axis=-1)
 
 
 def quat_from_axis_angle(axis, angle_rad) -> np.ndarray:

@@ -41,12 +41,7 @@ from scipy.optimize import least_squares
 from twing_sim.database.lookup import AeroTables
 from twing_sim.plant.arrays import kernel_array
 from twing_sim.plant.engine import EngineParams
-from twing_sim.plant.quaternion import (
-    quat_about_axis,
-    quat_from_axis_angle,
-    quat_multiply,
-    quat_to_matrix,
-)
+from twing_sim.plant.quaternion import quat_from_axis_angle, quat_multiply, quat_to_matrix
 from twing_sim.plant.rigid_body import STATE_SIZE, RigidBodyParams
 from twing_sim.sim.kernel import PlantParams, stage_derivative
 from twing_sim.sim.simulator import Simulator
@@ -235,8 +230,9 @@ def inputs_from_combinations(model: PlantModel, throttle_mean, throttle_diff, el
 
 
 def _attitude(q_ref: np.ndarray, tilt_y, tilt_z) -> np.ndarray:
-    return quat_multiply(quat_multiply(q_ref, quat_about_axis(1, tilt_y)),
-                         quat_about_axis(2, tilt_z))
+    qy = quat_from_axis_angle([0.0, 1.0, 0.0], tilt_y)
+    qz = quat_from_axis_angle([0.0, 0.0, 1.0], tilt_z)
+    return quat_multiply(quat_multiply(q_ref, qy), qz)
 
 
 def _one_call(rows):

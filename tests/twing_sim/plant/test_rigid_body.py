@@ -264,23 +264,3 @@ def test_compiled_rotation_entries_equal_quat_to_matrix():
         r = np.array(Q.rotation_entries(*q)).reshape(3, 3)
         assert np.array_equal(r, Q.quat_to_matrix(q))
         np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-14)
-
-
-def test_rotation_about_a_coordinate_axis_is_quat_from_axis_angle_bit_for_bit():
-    """``quat_about_axis(k, a)`` (what trim builds its attitudes with) gives the numbers of
-    ``quat_from_axis_angle(e_k, a)``, signed zeros included, for scalars and batches; and it
-    is a rotation by a about e_k (quat_rotate against Rodrigues' formula)."""
-    rng = np.random.default_rng(11)
-    for shape in [(), (1,), (9,), (3, 2)]:
-        angle = rng.uniform(-4.0, 4.0, shape)
-        for k in range(3):
-            got, want = Q.quat_about_axis(k, angle), Q.quat_from_axis_angle(np.eye(3)[k], angle)
-            assert got.shape == want.shape == shape + (4,)
-            assert np.array_equal(got, want) and np.array_equal(np.signbit(got),
-                                                                np.signbit(want)), (shape, k)
-    v = np.array([0.3, -1.2, 0.8])
-    for k in range(3):
-        e, a = np.eye(3)[k], 0.9
-        rodrigues = v * np.cos(a) + np.cross(e, v) * np.sin(a) + e * (e @ v) * (1 - np.cos(a))
-        np.testing.assert_allclose(Q.quat_rotate(Q.quat_about_axis(k, a), v), rodrigues,
-                                   atol=1e-15)
