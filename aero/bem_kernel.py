@@ -361,11 +361,10 @@ def _row_at_reynolds(re, re_tab, table):
     """Interpolate a (n_re, n_alpha) table linearly in log10(Re), clamped."""
     n = re_tab.shape[0]
     out = np.empty(table.shape[1])
-    if n == 1 or re <= re_tab[0]:
-        out[:] = table[0]
-        return out
-    if re >= re_tab[n - 1]:
-        out[:] = table[n - 1]
+    if n == 1 or re <= re_tab[0] or re >= re_tab[n - 1]:
+        row = 0 if n == 1 or re <= re_tab[0] else n - 1
+        for k in range(table.shape[1]):  # a loop, not out[:] = ...: no error-message compile
+            out[k] = table[row, k]
         return out
     j = 0
     while re_tab[j + 1] < re:
@@ -509,10 +508,37 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out):
 
 
 @nb.njit(cache=True)
+def interp_scalar(x, xp, fp):
+    """``np.interp(x, xp, fp)`` of one float x, by numpy's own operations and edge cases
+    (numpy's ``arr_interp``, as numba's ``np.interp`` follows it: the same bits), without
+    the array machinery numba compiles for ``np.interp`` (≈ 1.4 s of a cold compile).
+    ``xp`` increasing, at least two points."""
+    n = xp.shape[0]
+    if x != x:
+        return x
+    if x > xp[n - 1]:
+        return fp[n - 1]
+    if x < xp[0]:
+        return fp[0]
+    j = 0  # the last j with xp[j] <= x
+    while j < n - 1 and x >= xp[j + 1]:
+        j += 1
+    if j == n - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    out = slope * (x - xp[j]) + fp[j]
+    if out != out:  # nan from one side: numpy tries the other
+        out = slope * (x - xp[j + 1]) + fp[j + 1]
+        if out != out and fp[j] == fp[j + 1]:
+            out = fp[j]
+    return out
+
+
+@nb.njit(cache=True)
 def _engine_power(rpm, tau, eng):
     """Power available P_idle + tau (P_full - P_idle) of ``eng`` at rpm and throttle tau, W."""
-    idle = np.interp(rpm, eng.rpm, eng.idle_W)
-    return idle + tau * (np.interp(rpm, eng.rpm, eng.full_W) - idle)
+    idle = interp_scalar(rpm, eng.rpm, eng.idle_W)
+    return idle + tau * (interp_scalar(rpm, eng.rpm, eng.full_W) - idle)
 
 
 @nb.njit(cache=True)
@@ -586,81 +612,82 @@ def solve_batch(cond, match, eng, rotor, sec, settings, out):
     estimate on exit.
     """
     for i in nb.prange(cond.vel_mps.shape[0]):
-        _solve_one(i, cond, match, eng, rotor, sec, settings, out)
+        solve_rows(i, i + 1, cond, match, eng, rotor, sec, settings, out)
 
 
-@nb.njit(cache=True)
 def solve_batch_serial(cond, match, eng, rotor, sec, settings, out):
-    """``solve_batch`` on the calling thread: the same values (each condition is solved on
-    its own), without the parallel target's compile (its first compile 13-22 against 22-35 s
-    on a 2-core EPYC), for a process of one numba thread (the database build's workers)."""
-    for i in range(cond.vel_mps.shape[0]):
-        _solve_one(i, cond, match, eng, rotor, sec, settings, out)
+    """``solve_batch`` on the calling thread (``solve_rows`` over all N): the same values,
+    without the parallel target's compile, for a process of one numba thread (the database
+    build's workers)."""
+    solve_rows(0, cond.vel_mps.shape[0], cond, match, eng, rotor, sec, settings, out)
 
 
 @nb.njit(cache=True)
-def _solve_one(i, cond, match, eng, rotor, sec, settings, out):
-    """Condition i of ``solve_batch`` (the body of its parallel loop, kept out of it: numba
-    0.68 loses writes through a record's array field made in a parallel loop's own body)."""
-    rpm_per_rad = _RPM_PER_RADPS
-    x1 = cond.omega_radps[i]
-    p1 = _solve_condition(i, x1, False, cond, rotor, sec, settings, out)
-    out.omega[i] = x1
-    out.match_ok[i] = True
-    out.n_solves[i] = 1
-    if not match.enabled:
-        return
-    tau = min(max(cond.throttle[i], 0.0), 1.0)
-    lo = match.omega_min_radps
-    hi = match.omega_max_radps
-    k = out.k[i]
-    slope = k * max(abs(p1), 1.0) / x1
-    x0 = -1.0
-    p0 = 0.0
-    ok = False
-    flo = fhi = 0.0
-    have_lo = have_hi = False
-    f_prev = 1e300
-    side = 0
-    for _it in range(60):
-        pa1 = _engine_power(x1 * rpm_per_rad, tau, eng)
-        f1 = p1 - pa1
-        if abs(f1) <= 1e-7 * (abs(p1) + abs(pa1) + 1.0):
-            ok = True
-            break
-        if f1 > 0.0:
-            hi, fhi = x1, f1
-            have_hi = True
-            if side == 1:
-                flo *= 0.5  # Illinois: the same end retained twice
-            side = 1
-        else:
-            lo, flo = x1, f1
-            have_lo = True
-            if side == -1:
-                fhi *= 0.5
-            side = -1
-        if hi - lo < 1e-10 * hi:
-            ok = True
-            break
-        if x0 > 0.0 and x0 != x1:
-            if p0 > 0.0 and p1 > 0.0:
-                k = math.log(p1 / p0) / math.log(x1 / x0)
-                k = min(max(k, 0.5), 8.0)
-            slope = (p1 - p0) / (x1 - x0)
-        x2 = _predict_speed(PowerModel(x1, p1, k, slope), tau, lo, hi, eng)
-        if have_lo and have_hi and (abs(f1) > 0.5 * f_prev or not (lo < x2 < hi)):
-            # the model step is not converging fast: regula falsi on the bracket
-            x2 = (lo * fhi - hi * flo) / (fhi - flo)
-        if not (lo < x2 < hi):
-            x2 = 0.5 * (lo + hi)
-        if x2 == x1:
-            break
-        f_prev = abs(f1)
-        x0, p0 = x1, p1
-        x1 = x2
-        p1 = _solve_condition(i, x1, True, cond, rotor, sec, settings, out)
+def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
+    """Conditions start..stop-1 of ``solve_batch`` on the calling thread (its arguments),
+    each on its own: the body of its parallel loop (kept out of it: numba 0.68 loses writes
+    through a record's array field made in a parallel loop's own body) and, over all N, the
+    serial kernel (``solve_batch_serial``), one compiled layer less to optimise."""
+    for i in range(start, stop):
+        rpm_per_rad = _RPM_PER_RADPS
+        x1 = cond.omega_radps[i]
+        p1 = _solve_condition(i, x1, False, cond, rotor, sec, settings, out)
         out.omega[i] = x1
-        out.n_solves[i] += 1
-    out.match_ok[i] = ok
-    out.k[i] = k
+        out.match_ok[i] = True
+        out.n_solves[i] = 1
+        if not match.enabled:
+            continue
+        tau = min(max(cond.throttle[i], 0.0), 1.0)
+        lo = match.omega_min_radps
+        hi = match.omega_max_radps
+        k = out.k[i]
+        slope = k * max(abs(p1), 1.0) / x1
+        x0 = -1.0
+        p0 = 0.0
+        ok = False
+        flo = fhi = 0.0
+        have_lo = have_hi = False
+        f_prev = 1e300
+        side = 0
+        for _it in range(60):
+            pa1 = _engine_power(x1 * rpm_per_rad, tau, eng)
+            f1 = p1 - pa1
+            if abs(f1) <= 1e-7 * (abs(p1) + abs(pa1) + 1.0):
+                ok = True
+                break
+            if f1 > 0.0:
+                hi, fhi = x1, f1
+                have_hi = True
+                if side == 1:
+                    flo *= 0.5  # Illinois: the same end retained twice
+                side = 1
+            else:
+                lo, flo = x1, f1
+                have_lo = True
+                if side == -1:
+                    fhi *= 0.5
+                side = -1
+            if hi - lo < 1e-10 * hi:
+                ok = True
+                break
+            if x0 > 0.0 and x0 != x1:
+                if p0 > 0.0 and p1 > 0.0:
+                    k = math.log(p1 / p0) / math.log(x1 / x0)
+                    k = min(max(k, 0.5), 8.0)
+                slope = (p1 - p0) / (x1 - x0)
+            x2 = _predict_speed(PowerModel(x1, p1, k, slope), tau, lo, hi, eng)
+            if have_lo and have_hi and (abs(f1) > 0.5 * f_prev or not (lo < x2 < hi)):
+                # the model step is not converging fast: regula falsi on the bracket
+                x2 = (lo * fhi - hi * flo) / (fhi - flo)
+            if not (lo < x2 < hi):
+                x2 = 0.5 * (lo + hi)
+            if x2 == x1:
+                break
+            f_prev = abs(f1)
+            x0, p0 = x1, p1
+            x1 = x2
+            p1 = _solve_condition(i, x1, True, cond, rotor, sec, settings, out)
+            out.omega[i] = x1
+            out.n_solves[i] += 1
+        out.match_ok[i] = ok
+        out.k[i] = k

@@ -22,7 +22,6 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from aero import bem_kernel, vortex_ring
@@ -34,6 +33,7 @@ from aero.slipstream import (
     development_factor,
     slipstream_from_disc,
 )
+from aero.threads import one_numba_thread
 from aero.vec import cross
 
 #: Sea-level standard density, kg/m^3, and dynamic viscosity, Pa s (ISA).
@@ -372,12 +372,10 @@ def _run_kernel(model: PropellerModel, vel, omg, rho, cg_m, omega0, tau, eng, st
 
 def batch_kernel():
     """The compiled batch kernel: ``bem_kernel.solve_batch`` on numba's threads, or
-    ``solve_batch_serial`` in a process of one numba thread (``NUMBA_NUM_THREADS=1``, as in
-    the database build's workers), which then never compiles the parallel one; the same
-    values either way. By the configured count, which reading does not start numba's
-    threads (``numba.set_num_threads(1)`` later keeps the parallel kernel, on one thread)."""
-    serial = numba.config.NUMBA_NUM_THREADS <= 1  # type: ignore[attr-defined]
-    return bem_kernel.solve_batch_serial if serial else bem_kernel.solve_batch
+    ``solve_batch_serial`` in a process of one numba thread (``aero.threads.one_numba_thread``,
+    as in the database build's workers), which then never compiles the parallel one; the
+    same values either way."""
+    return bem_kernel.solve_batch_serial if one_numba_thread() else bem_kernel.solve_batch
 
 
 @dataclass(frozen=True, eq=False)

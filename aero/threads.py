@@ -30,8 +30,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
-__all__ = ["BLAS_THREAD_VARS", "blas_threads_explicit", "configure", "openmp_loaded",
-           "set_process_defaults", "single_thread_env", "solver_threads"]
+__all__ = ["BLAS_THREAD_VARS", "blas_threads_explicit", "configure", "one_numba_thread",
+           "openmp_loaded", "set_process_defaults", "single_thread_env", "solver_threads"]
 
 #: Environment variables that set a BLAS library's thread count (threadpoolctl's list).
 BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS",
@@ -51,6 +51,16 @@ def single_thread_env() -> dict[str, str]:
     """The environment of a one-thread worker process (numba, OpenMP and BLAS)."""
     return {"NUMBA_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
             "MKL_NUM_THREADS": "1"}
+
+
+def one_numba_thread() -> bool:
+    """Whether numba is configured for one thread (``NUMBA_NUM_THREADS=1``, as in the
+    database build's workers): the kernels with a serial twin then run it and never compile
+    their parallel target. By the configured count, which reading does not start numba's
+    threads (``numba.set_num_threads(1)`` later keeps the parallel kernels, on one thread)."""
+    import numba  # noqa: PLC0415 (numba's config, read at the call)
+
+    return numba.config.NUMBA_NUM_THREADS <= 1  # type: ignore[attr-defined]
 
 
 def openmp_loaded() -> bool:

@@ -278,6 +278,22 @@ def test_batch_equals_single_solutions(isolated):
         np.testing.assert_array_equal(one.force_body_N[0], batch.force_body_N[i])
 
 
+def test_engine_interpolation_is_numpys_bit_for_bit():
+    """``bem_kernel.interp_scalar`` (the engine curves inside the kernel, instead of numba's
+    ``np.interp``, whose array machinery took ~1.4 s of a cold compile) gives ``np.interp``'s
+    values bit for bit: between nodes, on them (a repeated one too), beyond both ends,
+    infinities and nan."""
+    from aero import bem_kernel
+
+    rng = np.random.default_rng(5)
+    xp = np.sort(rng.uniform(0.0, 9000.0, 12))
+    xp = np.r_[xp[:6], xp[5], xp[6:]]  # a repeated node
+    fp = rng.normal(0.0, 1000.0, xp.size)
+    x = np.r_[rng.uniform(-1000.0, 10000.0, 2000), xp, np.nan, -np.inf, np.inf]
+    got = np.array([bem_kernel.interp_scalar(v, xp, fp) for v in x])
+    np.testing.assert_array_equal(got, np.interp(x, xp, fp))
+
+
 def test_serial_kernel_is_the_parallel_one_bit_for_bit(twing, monkeypatch):
     """A process of one numba thread (the database build's workers) runs
     ``bem_kernel.solve_batch_serial``, which never compiles the parallel target: the same
