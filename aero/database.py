@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 import aero
+from aero import bem_kernel, panel
 from aero.cases import CaseSettings, FlightCondition, SolveCache, solve_condition
 from aero.envelope import (
     RATE_CASES,
@@ -62,6 +63,7 @@ from aero.envelope import (
     plan,
 )
 from aero.geometry import AeroGeometry
+from aero.kernel_cache import compile_pending
 from aero.mesh import Grid
 from aero.propeller import flight_condition_velocity, propeller_frame
 from aero.threads import configure as configure_threads
@@ -85,6 +87,11 @@ _FIELDS = {
     "prop_force": (("propeller", "axis"), "N"), "prop_moment": (("propeller", "axis"), "N m"),
     "prop_rpm": (("propeller",), "rev/min"), "prop_power": (("propeller",), "W"),
 }
+#: Seconds a worker compiles the solver kernels before its first condition, where numba's
+#: cache lacks them (a 2-core AMD EPYC, 2026-12-21, both workers compiling at once: 25-35 s).
+WORKER_COMPILE_S = 30
+#: The largest kernels a worker process (one numba thread) compiles on its first condition.
+_WORKER_KERNELS = (bem_kernel.solve_rows, panel.projected_influence)
 _WORKER_ENV = {**single_thread_env(),  # one numba and one BLAS thread per worker process
                # glibc malloc: the per-condition arrays (0.1-6 MB) come from the heap, which
                # is kept, instead of fresh mmap pages that fault in at every condition
@@ -226,6 +233,17 @@ def _executor(executor: Executor | None, workers: int):
         yield submit, 4 * workers
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def compile_notice(log: Callable[[str], None]) -> bool:
+    """Log that the workers compile the solver kernels first (the progress bar stands still
+    meanwhile) when numba's cache lacks them (``aero.kernel_cache.compile_pending``); returns
+    whether it did."""
+    if not any(compile_pending(k) for k in _WORKER_KERNELS):
+        return False
+    log(f"compiling the solver kernels in each worker (first run only, ~{WORKER_COMPILE_S} s "
+        "before the first conditions are done)")
+    return True
 
 
 # --------------------------------------------------------------------------- scheduling
@@ -490,6 +508,8 @@ def build_database(geometry: AeroGeometry, envelope: Envelope, out: str | Path, 
     log(f"aero database: {len(p.conditions)} conditions ({len(p.conditions) - n_done} to "
         f"solve), grid {grid}, model {model}, "
         + ("executor " + type(executor).__name__ if executor else f"{workers} workers"))
+    if executor is None and n_done < len(p.conditions):
+        compile_notice(log)
     from tqdm import tqdm
 
     bar = tqdm(total=len(p.conditions), initial=n_done, unit="cond", desc="aero database",

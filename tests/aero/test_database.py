@@ -282,6 +282,22 @@ def test_thread_pool_executor(tiny, reference, tmp_path):
                                    atol=1e-9 * float(np.abs(b[v].values).max()), err_msg=v)
 
 
+def test_the_build_says_when_its_workers_compile(monkeypatch):
+    """Before its progress bar stands still for the workers' first compile, the build says
+    so, exactly when numba's cache lacks one of the kernels they compile (``compile_pending``:
+    tests/twing_sim/sim/test_compile_notice.py)."""
+    from aero import database as D
+
+    said: list[str] = []
+    monkeypatch.setattr(D, "compile_pending", lambda k: k is D.panel.projected_influence)
+    assert D.compile_notice(said.append)
+    assert said == [f"compiling the solver kernels in each worker (first run only, "
+                    f"~{D.WORKER_COMPILE_S} s before the first conditions are done)"]
+    monkeypatch.setattr(D, "compile_pending", lambda k: False)
+    assert not D.compile_notice(said.append)
+    assert len(said) == 1
+
+
 def test_dask_build_is_identical(tiny, reference, tmp_path):
     """``aero build --dask ADDRESS`` on a local two-worker cluster (worker processes, one
     thread each, as ``dask worker --nthreads 1`` on other hosts) writes the bytes of the local

@@ -1,30 +1,20 @@
 """The cold-start notice: one stderr line when a path users wait on is about to compile the
 plant kernels (a first ``step()`` that compiles for ~a minute would look hung), nothing when
 numba's on-disk cache has them. Checked against the kernel the path will call first
-(``Simulator`` checks its serial or parallel step kernel)."""
+(``Simulator`` checks its serial or parallel step kernel; ``compile_pending`` is
+``aero.kernel_cache``'s, which the database build's notice uses too)."""
 
 from __future__ import annotations
 
 import sys
+
+from aero.kernel_cache import compile_pending
 
 __all__ = ["COLD_COMPILE_S", "compile_notice", "compile_pending"]
 
 #: Seconds of the plant kernels' first compilation on a 2-core AMD EPYC (the first env step's
 #: ~40-47 s CPU, 2026-12-20, lightly loaded: ``benchmarks/bench_cold_start.py``).
 COLD_COMPILE_S = 40
-
-
-def compile_pending(dispatcher) -> bool:
-    """Whether calling ``dispatcher`` (``cache=True``) will compile: nothing compiled in
-    this process and no usable entry in numba's on-disk cache (its index is missing, or
-    stale: another source or numba version). Reads the small index file only."""
-    if dispatcher.overloads:
-        return False
-    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
-    try:
-        return not cache_file._load_index()  # type: ignore[union-attr]
-    except Exception:  # numba's cache internals moved, or no cache: say nothing
-        return False
 
 
 def compile_notice(dispatcher, what: str = "the plant kernels",
