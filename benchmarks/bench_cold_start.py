@@ -6,7 +6,10 @@ Paths, each in its own subprocess (``python -c``, this checkout first on ``PYTHO
 ``env``: ``import gymnasium, twing_sim.envs``, ``gymnasium.make("twing_sim.envs:twing_sim/
 Hover-v0")``, ``reset(seed=0)``, one ``step`` of the hover trim action; ``scenario``:
 ``scenarios.runner.run_scenario("hover-crosswind")`` up to its first controller update (set-up,
-trim, controller design and the first 4 ms steps). Both on one aero database (``--db FILE``,
+trim, controller design and the first 4 ms steps); ``solver`` (not in the default
+``--paths``): a database worker's first condition (one numba and one BLAS thread,
+``aero.database.solve_conditions`` of one medium-grid condition: the solver kernels'
+compile). The first two on one aero database (``--db FILE``,
 default the test database, built or found first, outside the timing: the compiled code does
 not depend on the grid), so the figures are numba's compilation and loading, not a database
 build. ``NUMBA_CACHE_DIR`` is a fresh temporary folder per repeat (``--repeat``, median);
@@ -23,7 +26,7 @@ and LLVM's function passes, module passes, machine code and IR parsing (each pas
 exclusive of the compiles nested in it; numba's internals, measured where they exist).
 Target (issue 17): cold <= 15 s to each first step.
 
-    python benchmarks/bench_cold_start.py [--db FILE] [--repeat 1] [--paths env,scenario]
+    python benchmarks/bench_cold_start.py [--db FILE] [--repeat 1] [--paths env,scenario[,solver]]
 
 Prints a table, then one JSON line: {"benchmark": "cold_start", "figures": {...}, "peer": null}
 """
@@ -43,6 +46,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from aero.threads import single_thread_env  # noqa: E402
 from twing_sim.database import cache as aero_cache  # noqa: E402
 
 # Each child prints one JSON line last: its phases (s from its start), CPU seconds and what
@@ -167,13 +171,29 @@ except FirstStep:
     pass
 mark("first_step")
 """,
+    "solver": """
+import numpy as np
+from aero import database as D
+from aero.cases import CaseSettings
+from twing_sim.database.cache import load_envelope
+from twing_sim.vehicle.model import load_vehicle
+mark("import")
+geometry = load_vehicle("twing").aero
+envelope = load_envelope("default").envelope
+settings = CaseSettings(grid="medium", deflections_rad=tuple(envelope.deflections_rad))
+job = D.Job("cold", geometry, settings, D.deflection_axis(geometry, settings))
+D.solve_conditions(job, np.array([[10.0, 0.3, 0.1, 0.57]]))
+mark("first_step")
+""",
 }
+#: Environment of a path's child beyond the cache: the solver path is a database worker's.
+CHILD_ENV = {"solver": single_thread_env()}
 
 
 def run_child(path: str, db: Path, cache_dir: Path) -> dict:
     """One subprocess of ``path`` in the numba cache ``cache_dir``: its wall seconds to the
     end, phases, CPU seconds and the stderr lines that mention compiling."""
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache_dir),
+    env = {**os.environ, **CHILD_ENV.get(path, {}), "NUMBA_CACHE_DIR": str(cache_dir),
            "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     code = _CHILD_HEAD + CHILDREN[path] + _CHILD_TAIL
     t0 = time.perf_counter()
