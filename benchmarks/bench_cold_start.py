@@ -190,14 +190,14 @@ mark("first_step")
 CHILD_ENV = {"solver": single_thread_env()}
 
 
-def run_child(path: str, db: Path, cache_dir: Path) -> dict:
+def run_child(path: str, db: Path | None, cache_dir: Path) -> dict:
     """One subprocess of ``path`` in the numba cache ``cache_dir``: its wall seconds to the
     end, phases, CPU seconds and the stderr lines that mention compiling."""
     env = {**os.environ, **CHILD_ENV.get(path, {}), "NUMBA_CACHE_DIR": str(cache_dir),
            "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     code = _CHILD_HEAD + CHILDREN[path] + _CHILD_TAIL
     t0 = time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", code, str(db)], capture_output=True,
+    done = subprocess.run([sys.executable, "-c", code, str(db or "")], capture_output=True,
                           text=True, env=env, timeout=900, cwd=tempfile.gettempdir())
     wall = time.perf_counter() - t0
     if done.returncode != 0:
@@ -214,8 +214,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1, help="fresh caches per path (median)")
     ap.add_argument("--paths", default="env,scenario")
     args = ap.parse_args(argv)
-    db = args.db or aero_cache.test_database()
     paths = args.paths.split(",")
+    # the solver path solves its own condition: no database to build or find for it alone
+    db = args.db or (aero_cache.test_database() if set(paths) - {"solver"} else None)
     runs: dict[str, dict[str, list]] = {p: {"cold": [], "warm": []} for p in paths}
     for _ in range(args.repeat):
         for path in paths:  # alternately, each in its own fresh cache
@@ -247,7 +248,8 @@ def main(argv=None) -> int:
             rows.append((path, kind, wall, cpu, docs[-1]))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     figures["load_average_1min"] = round(load, 2)
-    print(f"Cold start in a throw-away numba cache (database {db.name}; median of "
+    name = db.name if db else "none"
+    print(f"Cold start in a throw-away numba cache (database {name}; median of "
           f"{args.repeat}; load average {load:.2f} on {os.cpu_count()} cores)")
     print(f"  {'path':<10}{'cache':<7}{'wall s':>8}{'cpu s':>8}{'compiles':>10}"
           f"{'compile s':>11}{'IR lines':>10}  phases (s from the start)")
