@@ -6,7 +6,9 @@ Paths, each in its own subprocess (``python -c``, this checkout first on ``PYTHO
 ``env``: ``import gymnasium, twing_sim.envs``, ``gymnasium.make("twing_sim.envs:twing_sim/
 Hover-v0")``, ``reset(seed=0)``, one ``step`` of the hover trim action; ``scenario``:
 ``scenarios.runner.run_scenario("hover-crosswind")`` up to its first controller update (set-up,
-trim, controller design and the first 4 ms steps); ``solver`` (not in the default
+trim, controller design and the first 4 ms steps); ``vector`` (not in the default ``--paths``):
+``twing_sim.envs.vector.hover_vector(256)``, ``reset(seed=0)``, one step of zero actions (the
+parallel step kernel); ``solver`` (not in the default
 ``--paths``): a database worker's first condition (one numba and one BLAS thread,
 ``aero.database.solve_conditions`` of one medium-grid condition: the solver kernels'
 compile). The first two on one aero database (``--db FILE``,
@@ -24,9 +26,14 @@ same in every run, where the seconds swing with the machine), and where the cold
 time goes: numba's typing, its lowering to LLVM IR (LLVM's share taken out), its other passes,
 and LLVM's function passes, module passes, machine code and IR parsing (each pass's seconds
 exclusive of the compiles nested in it; numba's internals, measured where they exist).
+The simulator compiles its step kernel in a helper process (``twing_sim.sim.cold_start.
+compile_ahead``) while the path goes on: the compile counts, IR lines and time split are the
+path's own process's, "helper" is the helpers' CPU seconds; ``--helper off`` runs without
+it, ``--helper both`` each path with and without it, alternately (``PATH-nohelper``).
 Target (issue 17): cold <= 15 s to each first step.
 
     python benchmarks/bench_cold_start.py [--db FILE] [--repeat 1] [--paths env,scenario[,solver]]
+        [--helper on|off|both]
 
 Prints a table, then one JSON line: {"benchmark": "cold_start", "figures": {...}, "peer": null}
 """
@@ -48,6 +55,7 @@ sys.path.insert(0, str(ROOT))
 
 from aero.threads import single_thread_env  # noqa: E402
 from twing_sim.database import cache as aero_cache  # noqa: E402
+from twing_sim.sim.cold_start import HELPER_ENV  # noqa: E402
 
 # Each child prints one JSON line last: its phases (s from its start), CPU seconds and what
 # numba compiled (its "numba:compile" events: how many, their seconds, and the compiles of a
@@ -142,7 +150,9 @@ def _time_split(split):
                                                   "native_lowering")), 2)
     return out
 ru = resource.getrusage(resource.RUSAGE_SELF)
+rc = resource.getrusage(resource.RUSAGE_CHILDREN)  # the compile helpers, waited for
 print(json.dumps({"phases": phases, "cpu_s": round(ru.ru_utime + ru.ru_stime, 3),
+                  "helper_cpu_s": round(rc.ru_utime + rc.ru_stime, 3),
                   "ir_lines": _ir["lines"], "split": _time_split(_split),
                   **_compile_figures(_compiles.buffer)}))
 """
@@ -156,6 +166,17 @@ mark("make")
 obs, _ = env.reset(seed=0)
 mark("reset")
 env.step(env.action_space.sample() * 0.0)
+mark("first_step")
+""",
+    "vector": """
+import numpy as np
+from twing_sim.envs.vector import hover_vector
+mark("import")
+env = hover_vector(256, database=sys.argv[1])
+mark("make")
+obs, _ = env.reset(seed=0)
+mark("reset")
+env.step(np.zeros((256,) + env.single_action_space.shape))
 mark("first_step")
 """,
     "scenario": """
@@ -190,11 +211,13 @@ mark("first_step")
 CHILD_ENV = {"solver": single_thread_env()}
 
 
-def run_child(path: str, db: Path | None, cache_dir: Path) -> dict:
-    """One subprocess of ``path`` in the numba cache ``cache_dir``: its wall seconds to the
-    end, phases, CPU seconds and the stderr lines that mention compiling."""
+def run_child(path: str, db: Path | None, cache_dir: Path, helper: bool = True) -> dict:
+    """One subprocess of ``path`` in the numba cache ``cache_dir`` (``helper``: with the
+    simulator's compile helper): its wall seconds to the end, phases, CPU seconds (its own
+    and its helpers') and the stderr lines that mention compiling."""
     env = {**os.environ, **CHILD_ENV.get(path, {}), "NUMBA_CACHE_DIR": str(cache_dir),
-           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+           HELPER_ENV: "1" if helper else "0"}
     code = _CHILD_HEAD + CHILDREN[path] + _CHILD_TAIL
     t0 = time.perf_counter()
     done = subprocess.run([sys.executable, "-c", code, str(db or "")], capture_output=True,
@@ -213,18 +236,25 @@ def main(argv=None) -> int:
     ap.add_argument("--db", type=Path, help="aero database (default: the test database)")
     ap.add_argument("--repeat", type=int, default=1, help="fresh caches per path (median)")
     ap.add_argument("--paths", default="env,scenario")
+    ap.add_argument("--helper", choices=("on", "off", "both"), default="on",
+                    help="the simulator's compile helper process (both: each path with and "
+                         "without it, alternately; the latter named PATH-nohelper)")
     args = ap.parse_args(argv)
     paths = args.paths.split(",")
     # the solver path solves its own condition: no database to build or find for it alone
     db = args.db or (aero_cache.test_database() if set(paths) - {"solver"} else None)
-    runs: dict[str, dict[str, list]] = {p: {"cold": [], "warm": []} for p in paths}
+    modes = {"on": (True,), "off": (False,), "both": (True, False)}[args.helper]
+    runs: dict[str, dict[str, list]] = {}
     for _ in range(args.repeat):
         for path in paths:  # alternately, each in its own fresh cache
-            with tempfile.TemporaryDirectory(prefix="twing-cold-") as tmp:
-                for kind in ("cold", "warm"):
-                    runs[path][kind].append(run_child(path, db, Path(tmp) / "numba"))
+            for helper in modes:
+                name = path if helper or args.helper == "off" else f"{path}-nohelper"
+                got = runs.setdefault(name, {"cold": [], "warm": []})
+                with tempfile.TemporaryDirectory(prefix="twing-cold-") as tmp:
+                    for kind in ("cold", "warm"):
+                        got[kind].append(run_child(path, db, Path(tmp) / "numba", helper))
     figures, rows = {}, []
-    for path in paths:
+    for path in runs:
         for kind in ("cold", "warm"):
             docs = runs[path][kind]
             wall = statistics.median(d["wall_s"] for d in docs)
@@ -232,6 +262,8 @@ def main(argv=None) -> int:
             first = statistics.median(d["phases"]["first_step"] for d in docs)
             figures[f"{path}_{kind}_wall_s"] = round(wall, 2)
             figures[f"{path}_{kind}_cpu_s"] = round(cpu, 2)
+            helper_cpu = statistics.median(d.get("helper_cpu_s", 0.0) for d in docs)
+            figures[f"{path}_{kind}_helper_cpu_s"] = round(helper_cpu, 2)
             figures[f"{path}_{kind}_first_step_s"] = round(first, 2)
             figures[f"{path}_{kind}_compiles"] = statistics.median(d["compiles"] for d in docs)
             figures[f"{path}_{kind}_repeated_compiles"] = statistics.median(
@@ -245,26 +277,27 @@ def main(argv=None) -> int:
                 for key in splits[0]:
                     figures[f"{path}_cold_{key}_s"] = round(statistics.median(
                         d[key] for d in splits), 2)
-            rows.append((path, kind, wall, cpu, docs[-1]))
+            rows.append((path, kind, wall, cpu, helper_cpu, docs[-1]))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     figures["load_average_1min"] = round(load, 2)
     name = db.name if db else "none"
     print(f"Cold start in a throw-away numba cache (database {name}; median of "
           f"{args.repeat}; load average {load:.2f} on {os.cpu_count()} cores)")
-    print(f"  {'path':<10}{'cache':<7}{'wall s':>8}{'cpu s':>8}{'compiles':>10}"
+    print(f"  {'path':<18}{'cache':<7}{'wall s':>8}{'cpu s':>8}{'helper':>8}{'compiles':>10}"
           f"{'compile s':>11}{'IR lines':>10}  phases (s from the start)")
-    for path, kind, wall, cpu, doc in rows:
+    for path, kind, wall, cpu, helper_cpu, doc in rows:
         text = ", ".join(f"{k} {v:.1f}" for k, v in doc["phases"].items())
-        print(f"  {path:<10}{kind:<7}{wall:>8.1f}{cpu:>8.1f}{doc['compiles']:>10}"
-              f"{doc['compile_s']:>11.1f}{doc['ir_lines'] or 0:>10}  {text}")
+        print(f"  {path:<18}{kind:<7}{wall:>8.1f}{cpu:>8.1f}{helper_cpu:>8.1f}"
+              f"{doc['compiles']:>10}{doc['compile_s']:>11.1f}{doc['ir_lines'] or 0:>10}  "
+              f"{text}")
         if doc["repeats"]:
-            print(f"  {'':<17}compiled again ({doc['repeat_s']:.1f} s): "
+            print(f"  {'':<25}compiled again ({doc['repeat_s']:.1f} s): "
                   f"{', '.join(sorted(set(doc['repeats'])))}")
         if kind == "cold" and doc.get("split"):
-            print(f"  {'':<17}compile time split (s): " + ", ".join(
+            print(f"  {'':<25}compile time split (s): " + ", ".join(
                 f"{k} {v:.1f}" for k, v in doc["split"].items()))
         for line in doc["notices"]:
-            print(f"  {'':<17}stderr: {line}")
+            print(f"  {'':<25}stderr: {line}")
     print("  target: cold <= 15 s to each first step")
     print(json.dumps({"benchmark": "cold_start", "figures": figures, "peer": None}))
     return 0

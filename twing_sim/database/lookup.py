@@ -294,16 +294,16 @@ def _corners(grid, pt, scr):
     return c0 or c1
 
 
-@nb.njit(cache=True)
-def lookup_scratch(n_prop):
-    """A ``LookupScratch`` for ``n_prop`` propellers."""
+def new_lookup_scratch(n_prop):
+    """A ``LookupScratch`` for ``n_prop`` propellers. Plain Python that numba also compiles
+    (``lookup_scratch``, for compiled callers): Python callers allocate without a compile."""
+    channels = (_C_PROP + 2 * n_prop + WIDTH - 1) // WIDTH * WIDTH  # whole 8-channel groups
     return LookupScratch(np.empty(16, np.uint64), np.empty(16),
-                         np.empty(6 + max(_round_up8(_C_PROP + 2 * n_prop), 2 * WIDTH)))
+                         np.empty(6 + max(channels, 2 * WIDTH)))
 
 
-@nb.njit(cache=True)
-def _round_up8(n):
-    return (n + WIDTH - 1) // WIDTH * WIDTH
+#: ``new_lookup_scratch`` compiled (for compiled callers).
+lookup_scratch = nb.njit(cache=True)(new_lookup_scratch)
 
 
 @nb.njit(**INNER)
@@ -451,9 +451,11 @@ def lookup_kernel(tables, inputs, out_of_table):
 
 
 @nb.njit(cache=True)
-def _forces_range(tables, body, out, start, stop):
+def _forces_range(tables, body, out, scr, start, stop):
+    """Rows start..stop-1 of ``AeroTables.forces`` on the scratch ``scr``
+    (``new_lookup_scratch``)."""
     _forces_rows(table_view(tables), tables.throttle_mean_weights, tables.throttle_diff_weights,
-                 body, out, lookup_scratch(tables.n_prop), start, stop)
+                 body, out, scr, start, stop)
 
 
 @nb.njit(**NO_NRT)
@@ -489,8 +491,9 @@ def _forces_parallel(tables, body, out, start, stop):
     chunks = min(n, _CHUNKS)
     box = RecordBox(tables)
     for c in nb.prange(chunks):
-        _forces_range(box.value, body, out, start + c * n // chunks,
-                      start + (c + 1) * n // chunks)
+        tables = box.value
+        _forces_range(tables, body, out, lookup_scratch(tables.n_prop),
+                      start + c * n // chunks, start + (c + 1) * n // chunks)
 
 
 def flight_condition(velocity_body_mps):
@@ -701,9 +704,11 @@ class AeroTables:
         n_prop = len(self.propellers)
         out = AeroLoads(np.empty((n, 3)), np.empty((n, 3)), np.empty((n, n_prop)),
                         np.empty((n, n_prop)), out_of_table)
-        kernel = _forces_parallel if n >= PARALLEL_MIN_BATCH else _forces_range
-        kernel(self.kernel_tables, BodyAirInputs(vel, om, th, de, ratio / self.density_kgpm3),
-               out, 0, n)
+        body = BodyAirInputs(vel, om, th, de, ratio / self.density_kgpm3)
+        if n >= PARALLEL_MIN_BATCH:
+            _forces_parallel(self.kernel_tables, body, out, 0, n)
+        else:  # the scratch allocated here: no compile of its allocation on this path
+            _forces_range(self.kernel_tables, body, out, new_lookup_scratch(n_prop), 0, n)
         return out
 
 

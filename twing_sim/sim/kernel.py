@@ -9,12 +9,13 @@ A vehicle whose feet touch, or could reach, the ground within the step (``_may_t
 then redone alone (``_vehicle_step``) in ``n_sub`` RK4 sub-steps of dt / n_sub, with the
 commands, servos, throttle and wind held over all of them: the regularised-friction ground
 model is stable only for short steps. Nothing is allocated per step: the lookups run on the
-stage scratch, which is allocated once per ``KernelArgs`` (serial kernel) or per call and
-group (parallel kernel).
+scratch of the ``KernelArgs`` (allocated in Python, ``scratch_for``).
 
 Vehicles do not interact, so a vehicle's arithmetic does not depend on the others: a batch
-equals single runs bit for bit, and ``_run_parallel`` (contiguous groups of vehicles on the
-numba threads) equals the serial kernel bit for bit.
+equals single runs bit for bit, and the parallel run (``Simulator``: contiguous groups of
+vehicles, each a ``KernelArgs`` of row views, ``rows_of``, stepped by ``_run_steps`` on
+Python threads at once: it runs without the GIL) equals the serial kernel bit for bit. The
+groups' records have the whole batch's types, so one compiled step serves both.
 
 Divergence: every stage state and the new state are checked (finite, and a quaternion norm
 that is neither 0 nor overflowing, which the renormalisation and the rotation divide by);
@@ -35,15 +36,15 @@ structrefs: numba passes a tuple by its members (a reference count per array and
 type that grows every signature), a structref as one reference, which keeps the step and its
 compile time as they were with positional arguments.
 
-No reference counting in the step: numba counts references to every array it reads out of
-a record or passes on (an atomic increment and decrement each, which cost ~35 % of the step's
-CPU time when done per vehicle and stage, and more when the threads of the parallel kernel
-count the same shared arrays). ``_run_steps``, the entry Python calls (and ``_run_parallel``
-per group), is compiled with ``_nrt=False`` like every function below it (marked so
-explicitly: numba keeps one compiled version per signature, the first one compiled wins); it
-reads its ``KernelArgs`` and the ``PlantParams`` in it once, without counting
-(``borrow.field``, through ``plant_view``: a ``PlantView``, plain tuples of the same arrays),
-valid while the caller holds them, which it does for the whole call.
+No reference counting in the step: numba counts references to every array it reads out of a
+record or passes on (an atomic increment and decrement each, which cost ~35 % of the step's
+CPU time when done per vehicle and stage, and more when the threads of the parallel run
+count the same shared arrays). ``_run_steps``, the entry Python calls, is compiled with
+``_nrt=False`` like every function below it (marked so explicitly: numba keeps one compiled
+version per signature, the first one compiled wins); it reads its ``KernelArgs`` and the
+``PlantParams`` in it once, without counting (``borrow.field``, through ``plant_view``: a
+``PlantView``, plain tuples of the same arrays), valid while the caller holds them, which it
+does for the whole call.
 The rule for a function called in the step: it allocates nothing, reads no structref (but
 through ``borrow.field``) and returns no array (``actuator_into`` and ``throttle_lag_into``
 are the step's forms of ``actuator_step`` and ``throttle_lag_step``, which return their
@@ -52,10 +53,12 @@ output). The stage derivative
 evaluate, through ``stage_derivative(plant, xs, wind, thr, defl, var)``
 (``Simulator.kernel_plant()`` gives ``plant``).
 
-Compile time (issue 17 item 1; a fresh install compiles all of this once, ~40 s of a first
-step): numba re-optimises and re-emits every callee's code inside each caller it is linked
-into, so each compiled layer above the step costs the whole tree again (Python calls
-``_run_steps`` itself, ``_run_parallel`` calls it per group); a read of a
+Compile time (issue 17 item 1; a fresh install compiles all of this once, ~25 s of CPU, in
+a helper process beside the first step's set-up: ``twing_sim.sim.cold_start``): numba
+re-optimises and re-emits every callee's code inside each caller it is linked into, so each
+compiled layer above the step costs the whole tree again (Python calls ``_run_steps``
+itself, also for the parallel run: a numba ``prange`` kernel around it compiled the tree a
+second time, in ~45 s, where the threads now cost nothing to compile); a read of a
 record's field loads the whole record, and LLVM's SROA pass splitting those loads was most of
 ``_run_steps``' own compile time, so the step reads each field once before its loops and
 calls each record-taking function from one site (the RK4 stages in a loop); functions only
@@ -86,10 +89,10 @@ from twing_sim.database.lookup import (
     _lookup_one,
     _lookup_rows,
     lookup_scratch,
+    new_lookup_scratch,
     table_view,
     throttle_mix_row,
 )
-from twing_sim.database.record_box import RecordBox
 from twing_sim.plant.actuators import ActuatorKernel, actuator_into
 from twing_sim.plant.atmosphere import geopotential_altitude_point, isa_point
 from twing_sim.plant.engine import EngineKernel, rotor_momentum_row, throttle_lag_into
@@ -105,13 +108,14 @@ from twing_sim.plant.rigid_body import (
     _normalize_row,
     _stage_row,
 )
-from twing_sim.plant.wind import WindKernel, wind_kernel, wind_rows
-from twing_sim.sim.log import LogBlock, log_rows
+from twing_sim.plant.wind import WindKernel, wind_kernel
+from twing_sim.sim.log import LogBlock
 
 __all__ = ["KERNEL_ARGS", "QUANTITIES", "REACH_ACCELERATION_MPS2", "KernelArgs", "KernelData",
            "LoadsScratch", "PlantParams", "Scratch", "StageInputs", "StageScratch", "VehicleArrays",
-           "compiled_entry", "make_kernel_args", "make_scratch", "make_stage_scratch",
-           "set_kernel_logs", "stage_derivative"]
+           "compiled_entry", "kernel_args_type", "make_kernel_args", "make_stage_scratch",
+           "new_scratch", "new_stage_scratch", "rows_of", "scratch_for", "set_kernel_logs",
+           "stage_derivative"]
 
 QUANTITIES = tuple([f"position_ned_m[{k}]" for k in range(3)]
                    + [f"velocity_ned_mps[{k}]" for k in range(3)]
@@ -232,7 +236,7 @@ class StageScratch(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """The kernel's work arrays for N vehicles (``make_scratch``; contents not read before
+    """The kernel's work arrays for N vehicles (``new_scratch``; contents not read before
     written)."""
 
     stage: StageScratch
@@ -253,17 +257,18 @@ class Scratch(NamedTuple):
 
 
 class KernelData(NamedTuple):
-    """The step's data: start time, vehicles, wind, parameters, scratch (None for
-    ``_run_parallel``, which makes one per group) and the log block (``LogBlock``; rows of
-    length 0: no recording). ``_run_parallel`` takes it; ``_run_steps`` takes the same fields
-    held in a ``KernelArgs``."""
+    """The step's data: start time, vehicles, wind, parameters, scratch, the log block
+    (``LogBlock``; rows of length 0: no recording) and the block's column of the first of
+    these vehicles (0 for a whole batch; a group's first vehicle in the parallel run).
+    ``_run_steps`` takes these fields held in a ``KernelArgs``."""
 
     t0_s: float
     vehicles: VehicleArrays
     wind: WindKernel
     plant: PlantParams
-    scratch: Scratch | None
+    scratch: Scratch
     logs: LogBlock
+    log_column0: int
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -400,11 +405,11 @@ def _stage_loads_one(xs, i, wind, inputs, plant, scr, k):
 
 
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
-def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
+def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row, c0):
     """RK4 of vehicle i over a step in ``plant.ground_substeps`` sub-steps (``plant`` a
     ``PlantView``), from x[i] into ``scr.x_new[i]``; the aero loads at the step's start go
-    to log row ``row`` (when ``row`` >= 0). Returns the first bad column of a stage or of
-    the new state, or -1."""
+    to log row ``row``, column c0 + i (when ``row`` >= 0). Returns the first bad column of
+    a stage or of the new state, or -1."""
     k1, k2, k3, k4, xs, xn, st = scr.k1, scr.k2, scr.k3, scr.k4, scr.x_stage, scr.x_new, \
         scr.stage
     ks = (k1, k2, k3, k4)
@@ -424,8 +429,8 @@ def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
             _stage_loads_one(xn if stage == 0 else xs, i, wind, inputs, plant, st, ks[stage])
             if stage == 0 and sub == 0 and row >= 0:
                 for j in range(3):
-                    logs.aero_force_body_N[row, i, j] = fa[i, j]
-                    logs.aero_moment_body_Nm[row, i, j] = ma[i, j]
+                    logs.aero_force_body_N[row, c0 + i, j] = fa[i, j]
+                    logs.aero_moment_body_Nm[row, c0 + i, j] = ma[i, j]
         _combine_row(xn, k1, k2, k3, k4, h, i, xn)
         bad = _bad_column(xn, i)
         if bad >= 0:
@@ -434,26 +439,38 @@ def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row):
     return _bad_column(xn, i)
 
 
-@nb.njit(cache=True)
-def make_stage_scratch(n, n_prop, n_feet):
-    """A ``StageScratch`` for ``n`` vehicles of ``n_prop`` propellers and ``n_feet`` feet."""
+def new_stage_scratch(n, n_prop, n_feet, lookup):
+    """A ``StageScratch`` for ``n`` vehicles of ``n_prop`` propellers and ``n_feet`` feet,
+    with the lookup scratch ``lookup`` (``new_lookup_scratch``). Plain Python that numba also
+    compiles (``make_stage_scratch``, for compiled callers): Python callers allocate without
+    a compile (issue 17 item 1: the allocations were ~10 % of a first step's compile)."""
     s3 = np.empty((7, n, 3))
     s1 = np.empty((7, n))
     loads = LoadsScratch(s3[0], s3[1], ContactForces(s3[2], s3[3], np.empty((n, n_feet, 3))),
                          BodyLoads(s3[4], s3[5], s3[6]), np.empty((3, 3)))
-    return StageScratch(loads, np.empty((n, n_prop)), lookup_scratch(n_prop), s1[0], s1[1],
-                        s1[2], s1[3], s1[4], s1[5], s1[6])
+    return StageScratch(loads, np.empty((n, n_prop)), lookup, s1[0], s1[1], s1[2], s1[3],
+                        s1[4], s1[5], s1[6])
 
 
-@nb.njit(cache=True)
-def make_scratch(n, n_prop, n_feet):
-    """A ``Scratch`` for ``n`` vehicles of ``n_prop`` propellers and ``n_feet`` feet."""
+def new_scratch(n, n_prop, n_feet, stage):
+    """A ``Scratch`` for ``n`` vehicles of ``n_prop`` propellers and ``n_feet`` feet, with the
+    stage scratch ``stage`` (``new_stage_scratch``)."""
     s3 = np.empty((3, n, 3))
     s13 = np.empty((6, n, STATE_SIZE))
     s1 = np.empty((3, n))
-    return Scratch(make_stage_scratch(n, n_prop, n_feet), s1[0], s1[1], s1[2], s13[0], s13[1],
-                   s13[2], s13[3], s13[4], s13[5], s3[0], s3[1], s3[2], np.empty(n, np.int64),
-                   np.empty(n, np.bool_))
+    return Scratch(stage, s1[0], s1[1], s1[2], s13[0], s13[1], s13[2], s13[3], s13[4],
+                   s13[5], s3[0], s3[1], s3[2], np.empty(n, np.int64), np.empty(n, np.bool_))
+
+
+#: ``new_stage_scratch`` compiled (for compiled callers: ``stage_derivative``).
+make_stage_scratch = nb.njit(cache=True)(new_stage_scratch)
+
+
+def scratch_for(n, n_prop, n_feet) -> Scratch:
+    """A whole ``Scratch`` (stage and lookup scratch in it) for ``n`` vehicles, allocated in
+    Python (numpy; no compile)."""
+    return new_scratch(n, n_prop, n_feet,
+                       new_stage_scratch(n, n_prop, n_feet, new_lookup_scratch(n_prop)))
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -468,31 +485,35 @@ def _check_rows(x, near):
 
 
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
-def _write_log_row(logs, row, t_s, v, wind):
-    """Log row ``row`` of all vehicles after a step (the aero loads are written before)."""
+def _write_log_row(logs, row, c0, t_s, v, wind):
+    """Log row ``row`` of all vehicles after a step (the aero loads are written before),
+    vehicle i in the block's column c0 + i."""
     x, rpm, thr, defl = v.x, v.rpm, v.throttle, v.deflection_rad
     for i in range(x.shape[0]):
-        logs.t_s[row, i] = t_s
+        c = c0 + i
+        logs.t_s[row, c] = t_s
         for j in range(STATE_SIZE):
-            logs.state[row, i, j] = x[i, j]
+            logs.state[row, c, j] = x[i, j]
         for j in range(rpm.shape[1]):
-            logs.rpm[row, i, j] = rpm[i, j]
-            logs.throttle_effective[row, i, j] = thr[i, j]
-            logs.cmd_throttle[row, i, j] = v.cmd_throttle[i, j]
+            logs.rpm[row, c, j] = rpm[i, j]
+            logs.throttle_effective[row, c, j] = thr[i, j]
+            logs.cmd_throttle[row, c, j] = v.cmd_throttle[i, j]
         for j in range(defl.shape[1]):
-            logs.surface_deflection_rad[row, i, j] = defl[i, j]
-            logs.cmd_surfaces_rad[row, i, j] = v.cmd_surfaces_rad[i, j]
+            logs.surface_deflection_rad[row, c, j] = defl[i, j]
+            logs.cmd_surfaces_rad[row, c, j] = v.cmd_surfaces_rad[i, j]
         for j in range(3):
-            logs.wind_ned_mps[row, i, j] = wind[i, j]
+            logs.wind_ned_mps[row, c, j] = wind[i, j]
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, nogil=True)
 def _run_steps(n_steps, step0, row0, args):
     """Advance all vehicles of ``args`` (a ``KernelArgs``, read without reference counting:
     ``borrow.field``) up to ``n_steps`` steps (see the module docstring), logging from row
-    ``row0`` on. Returns (steps done, bad vehicle, bad column, largest turbulence cursor);
-    (steps, -1, -1, c) when all stayed finite (steps < n_steps when the turbulence block ran
-    out). The serial kernel, called from Python; ``_run_parallel`` calls it per group."""
+    ``row0`` on into the columns from ``args.log_column0`` on. Returns (steps done, bad
+    vehicle, bad column, largest turbulence cursor); (steps, -1, -1, c) when all stayed
+    finite (steps < n_steps when the turbulence block ran out). Called from Python, for a
+    whole batch or, on several threads at once (it runs without the GIL), for contiguous
+    groups of vehicles (``Simulator``'s parallel run)."""
     v, wind, scr, logs = field(args, "vehicles"), field(args, "wind"), field(args, "scratch"), \
         field(args, "logs")
     plant = plant_view(field(args, "plant"))
@@ -515,6 +536,7 @@ def _run_steps(n_steps, step0, row0, args):
     # record, and LLVM's SROA pass (most of this function's compile time) splits every load
     t0_s, foot_reach_m, actuators, engine = field(args, "t0_s"), plant.foot_reach_m, \
         plant.actuators, plant.engine
+    c0 = field(args, "log_column0")
     cmd_surf, fault, cmd_thr = v.cmd_surfaces_rad, v.actuator_fault, v.cmd_throttle
     log_force, log_moment, log_oot = logs.aero_force_body_N, logs.aero_moment_body_Nm, \
         logs.out_of_table
@@ -555,8 +577,8 @@ def _run_steps(n_steps, step0, row0, args):
             if stage == 0 and recording:
                 for i in range(n):
                     for j in range(3):
-                        log_force[row, i, j] = fa[i, j]
-                        log_moment[row, i, j] = ma[i, j]
+                        log_force[row, c0 + i, j] = fa[i, j]
+                        log_moment[row, c0 + i, j] = ma[i, j]
         for i in range(n):  # rk4_combine
             _combine_row(x, k1, k2, k3, k4, dt, i, xn)
         i, j = _check_rows(xn, near)
@@ -572,53 +594,27 @@ def _run_steps(n_steps, step0, row0, args):
             for i in range(n):
                 if near[i]:
                     oot[i] = oot0[i]
-                    j = _vehicle_step(x, i, wind_now, inputs, plant, scr, logs, row)
+                    j = _vehicle_step(x, i, wind_now, inputs, plant, scr, logs, row, c0)
                     if j >= 0:
                         return s, i, j, worst
         for i in range(n):  # (a loop: a slice assignment compiles numba's shape-error text)
             for c in range(STATE_SIZE):
                 x[i, c] = xn[i, c]
         if recording:
-            _write_log_row(logs, row, t_start + dt, v, wind_now)
+            _write_log_row(logs, row, c0, t_start + dt, v, wind_now)
             for i in range(n):
-                log_oot[row, i] = oot[i] - oot0[i]
+                log_oot[row, c0 + i] = oot[i] - oot0[i]
     return n_steps, -1, -1, worst
 
 
-@nb.njit(cache=True, no_cpython_wrapper=True)
-def _vehicle_rows(v, a, b):
-    """The ``VehicleArrays`` of vehicles a..b-1 (views)."""
-    return VehicleArrays(v.x[a:b], v.throttle[a:b], v.deflection_rad[a:b], v.rpm[a:b],
-                         v.out_of_table[a:b], v.cmd_throttle[a:b], v.cmd_surfaces_rad[a:b],
-                         v.actuator_fault[a:b], v.variation[a:b])
-
-
-@nb.njit(cache=True, parallel=True)
-def _run_parallel(n_chunks, n_steps, step0, row0, d, result):
-    """``_run_steps`` on ``n_chunks`` contiguous groups of vehicles in parallel (the same
-    per-vehicle arithmetic, so the same results bit for bit), all for the same number of
-    steps (limited to what the turbulence block holds), each group with its own scratch
-    (``d.scratch`` is not used); ``result`` (n_chunks, 4) gets each group's return value
-    (vehicle index in the whole batch)."""
-    n, n_prop = d.vehicles.x.shape[0], d.vehicles.throttle.shape[1]
-    n_feet = d.plant.ground.foot_position_body_m.shape[0]
-    cursor = d.wind.state.cursor
-    worst = 0
-    for i in range(n):
-        worst = max(worst, cursor[i, 0])
-    n_steps = max(0, min(n_steps, d.wind.state.noise.shape[2] - 1 - worst))
-    box = RecordBox(d)  # the nested record passes into the parallel loop boxed
-    for c in nb.prange(n_chunks):
-        a, b = c * n // n_chunks, (c + 1) * n // n_chunks
-        whole = box.value
-        part = KernelArgs(whole.t0_s, _vehicle_rows(whole.vehicles, a, b),
-                          wind_rows(whole.wind, a, b), whole.plant,
-                          make_scratch(b - a, n_prop, n_feet), log_rows(whole.logs, a, b))
-        steps, i, j, w = _run_steps(n_steps, step0, row0, part)
-        result[c, 0] = steps
-        result[c, 1] = i + a if i >= 0 else -1
-        result[c, 2] = j
-        result[c, 3] = w
+def rows_of(record, a, b):
+    """``record`` (a ``NamedTuple`` of per-vehicle arrays, leading axis N, and scalars;
+    records nested) for vehicles a..b-1: every array row-sliced (views, so a C-contiguous
+    array stays C-contiguous and the step's types stay those of the whole batch), scalars
+    kept (the parallel run's groups of ``VehicleArrays`` and ``WindKernel``)."""
+    return type(record)(*(v[a:b] if isinstance(v, np.ndarray)
+                          else rows_of(v, a, b) if hasattr(v, "_fields") else v
+                          for v in record))
 
 
 def compiled_entry(dispatcher, args: tuple):
@@ -659,11 +655,19 @@ structref.define_proxy(KernelArgs, KernelArgsType, list(KERNEL_ARGS))
 
 
 @nb.njit(cache=True)
-def make_kernel_args(t0_s, vehicles, wind, plant, logs):
-    """A ``KernelArgs`` of these (``KernelData``'s fields) with its own scratch."""
-    scratch = make_scratch(vehicles.x.shape[0], vehicles.throttle.shape[1],
-                           plant.ground.foot_position_body_m.shape[0])
-    return KernelArgs(t0_s, vehicles, wind, plant, scratch, logs)
+def make_kernel_args(t0_s, vehicles, wind, plant, scratch, logs, log_column0):
+    """A ``KernelArgs`` of these (``KernelData``'s fields; ``scratch``: ``scratch_for``)."""
+    return KernelArgs(t0_s, vehicles, wind, plant, scratch, logs, log_column0)
+
+
+def kernel_args_type(t0_s, vehicles, wind, plant, scratch, logs,
+                     log_column0) -> KernelArgsType:
+    """The numba type of ``make_kernel_args`` of these arguments, from their types (nothing
+    is compiled or built): what the step kernel will be called with
+    (``twing_sim.sim.cold_start.compile_ahead``)."""
+    values = (t0_s, vehicles, wind, plant, scratch, logs, log_column0)
+    return KernelArgsType([(name, nb.typeof(v))
+                           for name, v in zip(KERNEL_ARGS, values, strict=True)])
 
 
 @nb.njit(cache=True)
@@ -686,6 +690,7 @@ def stage_derivative(plant, xs, wind, thr, defl, var):
     _throttle_mix(thr, tables.throttle_mean_weights, tables.throttle_diff_weights, th, td)
     inputs = StageInputs(th, td, defl, var, np.empty((n, n_prop)), np.zeros(n, np.int64))
     k = np.empty((n, STATE_SIZE))
+    n_feet = plant.ground.foot_position_body_m.shape[0]
     _stage_rows(xs, wind, inputs, plant_view(plant),
-                make_stage_scratch(n, n_prop, plant.ground.foot_position_body_m.shape[0]), k)
+                make_stage_scratch(n, n_prop, n_feet, lookup_scratch(n_prop)), k)
     return k, inputs.rpm, inputs.out_of_table

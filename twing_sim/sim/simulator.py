@@ -59,7 +59,10 @@ a ``State`` of fresh copies.
 
 from __future__ import annotations
 
+import itertools
 import math
+import weakref
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numba as nb
@@ -73,18 +76,19 @@ from twing_sim.plant.random_streams import vehicle_seed_sequences
 from twing_sim.plant.rigid_body import I_QUAT, STATE_SIZE, RigidBodyParams, normalize_quaternions
 from twing_sim.plant.sensors import SensorParams, SensorReadings, Sensors
 from twing_sim.plant.wind import Wind, WindParams
-from twing_sim.sim.cold_start import compile_notice
+from twing_sim.sim.cold_start import compile_ahead, compile_notice, compile_pending
 from twing_sim.sim.kernel import (
     PLANT_PARAMS_FIELDS,
     QUANTITIES,
-    KernelData,
     PlantParams,
     VehicleArrays,
-    _run_parallel,
     _run_steps,
     compiled_entry,
+    kernel_args_type,
     make_kernel_args,
     make_plant_params,
+    rows_of,
+    scratch_for,
     set_kernel_logs,
 )
 from twing_sim.sim.log import LogBlocks
@@ -100,9 +104,11 @@ _NO_COMMANDS = object()  # the command arrays hold no Commands' values (step_arr
 class Simulator:
     """N vehicles (``batch``; None = one, without a batch axis) stepped at ``dt`` s.
 
-    ``parallel`` (default: from ``PARALLEL_MIN_BATCH`` vehicles on) splits the batch over the
-    numba threads (same results bit for bit). If a vehicle diverges in a parallel run, the
-    other groups of vehicles may have gone further: the simulator must be reset.
+    ``parallel`` (default: from ``PARALLEL_MIN_BATCH`` vehicles on) splits the batch into
+    groups stepped on as many Python threads as numba has (``numba.get_num_threads()``; the
+    compiled step releases the GIL), same results bit for bit and the same compiled step as
+    a serial run. If a vehicle diverges in a parallel run, the other groups of vehicles may
+    have gone further: the simulator must be reset.
 
     Variation (domain randomisation, per vehicle, :meth:`set_variation`): ``mass_scale``
     (mass and inertia together), ``aero_scale`` (the looked-up aero-propulsive loads),
@@ -133,7 +139,8 @@ class Simulator:
     throttle_time_constant_s : float or None
         Engine lag, s; None: the vehicle file's.
     parallel : bool or None
-        Split the batch over the numba threads; None: from ``PARALLEL_MIN_BATCH`` vehicles on.
+        Split the batch over threads (numba's thread count); None: from
+        ``PARALLEL_MIN_BATCH`` vehicles on.
     mass_scale, aero_scale : float or (N,) array
         Per-vehicle variation (see above); 1: nominal.
     cg_offset_m : (3,) or (N, 3) array
@@ -141,6 +148,10 @@ class Simulator:
     sensors : bool or SensorParams
         Simulate the IMU, barometer, magnetometer, GPS and airspeed sensors (True: the vehicle
         file's ``[sensors]``).
+    compile_helper : bool
+        Where numba's cache lacks the step kernel, compile it in a helper process from the
+        construction on (``twing_sim.sim.cold_start``; the first step waits for it); False
+        for a simulator that will not step (a trim model's).
     """
 
     def __init__(self, vehicle, tables: AeroTables, *, batch: int | None = None,
@@ -150,7 +161,7 @@ class Simulator:
                  throttle_time_constant_s: float | None = None,
                  parallel: bool | None = None, mass_scale=1.0, aero_scale=1.0,
                  cg_offset_m=(0.0, 0.0, 0.0),
-                 sensors: bool | SensorParams = False) -> None:
+                 sensors: bool | SensorParams = False, compile_helper: bool = True) -> None:
         if batch is not None and (isinstance(batch, bool) or int(batch) != batch or batch < 1):
             raise ValueError(f"batch = {batch!r}: must be None or an int >= 1")
         if not (dt > 0.0 and math.isfinite(dt)):
@@ -164,7 +175,7 @@ class Simulator:
         self.single = batch is None
         self.n = 1 if batch is None else int(batch)
         self.parallel = self.n >= PARALLEL_MIN_BATCH if parallel is None else bool(parallel)
-        compile_notice(_run_parallel if self.parallel else _run_steps)
+        compile_notice(_run_steps)
         self.dt, self.record = float(dt), bool(record)
         self.origin_altitude_m = float(origin_altitude_m)
         self.rigid_body = RigidBodyParams.from_vehicle(vehicle)
@@ -192,10 +203,13 @@ class Simulator:
         self._cmd_t, self._cmd_s = np.zeros((self.n, self.n_prop)), np.zeros((self.n, self.n_surf))
         self._cmd_of: object = _NO_COMMANDS
         self._call: tuple | None = None
+        self._pool: ThreadPoolExecutor | None = None  # the parallel run's other threads
+        self._pool_threads = 0
         self._set_logs, self._held_logs = None, None  # the log block the held args point at
         self._no_log = LogBlocks(self.n, self.n_prop, self.n_surf).empty(0)
         self._sensors = self._make_sensors(sensors)
         self._first_reset = True
+        self._helper, self._compile_helper = None, bool(compile_helper)
         self.reset()
 
     @classmethod
@@ -272,8 +286,12 @@ class Simulator:
         self._broken = False
         if not self._first_reset:
             self.wind.reset()
+        self._rpm = np.zeros((n, self.n_prop))
+        if self._first_reset and self._compile_helper:  # the arrays' types are known: the
+            # step can start compiling
+            self._helper = self._compile_ahead()
         self._first_reset = False
-        self._rpm = np.ascontiguousarray(self._initial_rpm())
+        self._rpm[:] = self._initial_rpm()
         self._rows0 = (self._x[0], self._rpm[0], self._defl[0])  # state() of one vehicle
         self._log = LogBlocks(self.n, self.n_prop, self.n_surf, keep=self.record)
         if self._sensors is not None:
@@ -398,41 +416,101 @@ class Simulator:
             foot_reach_m=float(np.max(np.linalg.norm(gp.foot_position_body_m, axis=1))))
         return make_plant_params(*(fields[name] for name in PLANT_PARAMS_FIELDS))
 
-    def _kernel_call(self) -> tuple:
-        """(x, wind params, kernel entry, its ``KernelData`` (parallel), result array
-        (parallel), held ``KernelArgs`` (serial)), cached: rebuilt after ``reset`` (new
-        state arrays) or ``set_wind_params``."""
-        c = self._call
-        if c is not None and c[0] is self._x and c[1] is self.wind.params:
-            return c
-        wp = self.wind.params
-        plant = self.kernel_plant()
+    def _kernel_records(self) -> tuple:
+        """The step kernel's records of the current state arrays: (``VehicleArrays``, the
+        wind's kernel record, ``PlantParams``)."""
         vehicles = VehicleArrays(
             x=self._x, throttle=self._thr, deflection_rad=self._defl, rpm=self._rpm,
             out_of_table=self._oot, cmd_throttle=self._cmd_t, cmd_surfaces_rad=self._cmd_s,
             actuator_fault=self.actuator_fault, variation=self.variation)
-        wind = self.wind.kernel_args()
-        if self.parallel:
-            chunks = min(self.n, 4 * nb.get_num_threads())
-            result = np.zeros((chunks, 4), dtype=np.int64)
-            data = KernelData(self.t0, vehicles, wind, plant, None, self._no_log)
-            if c is not None and c[0] is self._x and len(c[4]) == chunks:
-                # only the wind parameters were replaced (a vector env's episode resets): the
-                # record's types are those of the entry (``WindParams.kernel_args``' arrays
-                # are C-contiguous float64 like the simulator's own), so the entry holds
-                # without numba typing every array again (~1 ms)
-                kernel = c[2]
-            else:
-                kernel = compiled_entry(_run_parallel, (chunks, 0, 0, 0, data, result))
-            held = None
-        else:  # the arguments held on the compiled side: one object to unbox per call
-            result = data = None
-            held = make_kernel_args(self.t0, vehicles, wind, plant, self._no_log)
-            kernel = compiled_entry(_run_steps, (0, 0, 0, held))
-            self._set_logs = compiled_entry(set_kernel_logs, (held, self._no_log))
-            self._held_logs = self._no_log
-        self._call = c = (self._x, wp, kernel, data, result, held)
+        return vehicles, self.wind.kernel_args(), self.kernel_plant()
+
+    def _groups(self) -> list[tuple[int, int]]:
+        """The vehicle ranges of the step kernel's calls: the whole batch, or in the parallel
+        run contiguous groups, 4 per numba thread (the ground sub-steps make some vehicles
+        cost more than others)."""
+        if not self.parallel:
+            return [(0, self.n)]
+        chunks = min(self.n, 4 * nb.get_num_threads())
+        return [(c * self.n // chunks, (c + 1) * self.n // chunks) for c in range(chunks)]
+
+    def _group_args(self, records, a: int, b: int) -> tuple:
+        """``make_kernel_args``' arguments for vehicles a..b-1 (views of the records, their
+        own scratch, log columns from a on)."""
+        vehicles, wind, plant = records
+        return (self.t0, rows_of(vehicles, a, b), rows_of(wind, a, b), plant,
+                scratch_for(b - a, self.n_prop, len(self.ground.foot_position_body_m)),
+                self._no_log, a)
+
+    def _compile_ahead(self):
+        """The step kernel compiling in a helper process (``cold_start.compile_ahead``) when
+        a first step would compile it: the signature ``_kernel_call`` will call it with
+        (every group's: their records have the whole batch's types)."""
+        if not compile_pending(_run_steps):
+            return None
+        a, b = self._groups()[0]
+        args = self._group_args(self._kernel_records(), a, b)
+        return compile_ahead(_run_steps, (*(nb.typeof(0),) * 3, kernel_args_type(*args)))
+
+    def _kernel_call(self) -> tuple:
+        """(x, wind params, kernel entry, the held ``KernelArgs`` of each group (one: the
+        whole batch), each group's first vehicle, the turbulence cursors (N, 1)), cached:
+        rebuilt after ``reset`` (new state arrays) or ``set_wind_params``. The arguments are
+        held on the compiled side: one object to unbox per call."""
+        c = self._call
+        if c is not None and c[0] is self._x and c[1] is self.wind.params:
+            return c
+        wp = self.wind.params
+        records = self._kernel_records()
+        if self._helper is not None:  # the kernel compiled in a helper: load it from the cache
+            self._helper.wait()
+            self._helper = None
+        groups = self._groups()
+        held = [make_kernel_args(*self._group_args(records, a, b)) for a, b in groups]
+        kernel = compiled_entry(_run_steps, (0, 0, 0, held[0]))
+        if any(nb.typeof(h) != nb.typeof(held[0]) for h in held[1:]):  # not by construction
+            kernel = _run_steps  # typed per call
+        self._set_logs = compiled_entry(set_kernel_logs, (held[0], self._no_log))
+        self._held_logs = self._no_log
+        threads = nb.get_num_threads() - 1 if len(held) > 1 else 0
+        if threads != self._pool_threads:  # the pool of the calling thread's helpers
+            if self._pool is not None:
+                self._pool.shutdown(wait=False)
+            self._pool = ThreadPoolExecutor(threads, thread_name_prefix="twing-sim-step") \
+                if threads > 0 else None
+            self._pool_threads = threads
+            if self._pool is not None:
+                weakref.finalize(self, self._pool.shutdown, wait=False)
+        turbulence = records[1].state
+        self._call = c = (self._x, wp, kernel, held, [a for a, _ in groups],
+                          (turbulence.cursor, turbulence.noise.shape[2]))
         return c
+
+    def _run_groups(self, kernel, held: list, starts: list, turbulence: tuple, k: int,
+                    row0: int) -> tuple:
+        """``k`` steps of every group, on the numba threads' count of Python threads at once
+        (``_run_steps`` releases the GIL), each group the same number of steps (what the
+        turbulence block holds for the whole batch); (steps, bad vehicle, bad column,
+        largest turbulence cursor) of the batch, the earliest divergence first."""
+        cursor, rows = turbulence  # the cursors (N, 1) and rows of the pre-drawn normals
+        k = max(0, min(k, rows - 1 - int(cursor[:, 0].max())))
+        result = np.empty((len(held), 4), np.int64)
+        order = itertools.count()
+
+        def work():
+            while (g := next(order)) < len(held):
+                result[g] = kernel(k, self.steps, row0, held[g])
+
+        pool = self._pool
+        workers = [] if pool is None else [pool.submit(work) for _ in range(self._pool_threads)]
+        work()
+        for future in workers:
+            future.result()
+        bad = np.flatnonzero(result[:, 1] >= 0)
+        self._broken = len(bad) > 0
+        g = bad[np.argmin(result[bad, 0])] if len(bad) else 0
+        bad_i = int(result[g, 1]) + starts[g] if len(bad) else -1
+        return int(result[g, 0]), bad_i, int(result[g, 2]), int(result[:, 3].max())
 
     def _advance(self, n_steps: int) -> None:
         """``n_steps`` steps with the commands in the command arrays."""
@@ -441,7 +519,7 @@ class Simulator:
         c = self._call
         if c is None or c[0] is not self._x or c[1] is not self.wind.params:
             c = self._kernel_call()
-        kernel, data, result, held = c[2], c[3], c[4], c[5]
+        kernel, held, starts, turbulence = c[2], c[3], c[4], c[5]
         sensing, log = self._sensors is not None, self._log
         recording = self.record or sensing
         done = 0
@@ -449,18 +527,15 @@ class Simulator:
             logs, row0, k = log.reserve(n_steps - done) if recording else \
                 (self._no_log, 0, n_steps - done)
             x_before = self._x.copy() if sensing else None
-            if self.parallel:
-                kernel(len(result), k, self.steps, row0, data._replace(logs=logs), result)
-                bad = np.flatnonzero(result[:, 1] >= 0)
-                c = bad[np.argmin(result[bad, 0])] if len(bad) else 0
-                steps, bad_i, bad_j = (int(v) for v in result[c, :3])
-                worst = int(result[:, 3].max())
-                self._broken = len(bad) > 0
+            if logs is not self._held_logs:
+                for h in held:
+                    self._set_logs(h, logs)  # pyright: ignore[reportOptionalCall]
+                self._held_logs = logs
+            if len(held) == 1:
+                steps, bad_i, bad_j, worst = kernel(k, self.steps, row0, held[0])
             else:
-                if logs is not self._held_logs:
-                    self._set_logs(held, logs)  # pyright: ignore[reportOptionalCall]
-                    self._held_logs = logs
-                steps, bad_i, bad_j, worst = kernel(k, self.steps, row0, held)
+                steps, bad_i, bad_j, worst = self._run_groups(kernel, held, starts, turbulence,
+                                                              k, row0)
             log.commit(steps)
             if sensing:
                 self._update_sensors(x_before, logs.state[row0:row0 + steps],  # pyright: ignore[reportArgumentType]

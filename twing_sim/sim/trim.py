@@ -136,7 +136,8 @@ class PlantModel:
                    origin_altitude_m: float = 0.0) -> PlantModel:
         """The nominal model of ``vehicle`` on ``tables`` (a Simulator's, built for it)."""
         return cls.from_simulator(Simulator(vehicle, tables, record=False,
-                                            origin_altitude_m=origin_altitude_m))
+                                            origin_altitude_m=origin_altitude_m,
+                                            compile_helper=False))
 
     @property
     def n_prop(self) -> int:

@@ -150,15 +150,16 @@ def test_parallel_divergence_and_initial_state(database):
     assert np.all(s.position_ned_m[:, 0] > 5.0) and np.all(s.position_ned_m[:, 2] < -40.0)
 
 
-def test_new_wind_params_keep_the_parallel_kernel_entry(database):
-    """A vector env replaces the wind parameters at every episode reset; the parallel run
-    keeps its compiled entry (no numba typing of the whole record again), which is right
-    only while the new record has the entry's types: checked here with parameter arrays
-    that numba would type apart (Fortran-ordered, read-only), and the flight against a
-    simulator given those parameters from the start."""
+def test_parallel_groups_share_the_serial_step(database):
+    """The parallel run steps groups of vehicles with the serial kernel's compiled entry:
+    every group's held record has the whole batch's type (views of C-contiguous arrays stay
+    C-contiguous), also after a vector env's episode reset replaced the wind parameters with
+    arrays numba would type apart (Fortran-ordered, read-only): ``WindParams.kernel_args``
+    makes them C-contiguous float64. The flight equals a simulator given those parameters
+    from the start, and a serial one, bit for bit."""
     import numba as nb
 
-    from twing_sim.sim.kernel import _run_parallel
+    from twing_sim.sim.kernel import _run_steps
 
     n = 8
     start = State(0.0, [0.0, 0.0, -50.0], [8.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0],
@@ -169,21 +170,26 @@ def test_new_wind_params_keep_the_parallel_kernel_entry(database):
     w20.flags.writeable = False
     new = dataclasses.replace(base, steady_ned_mps=steady, w20_mps=w20)
     assert not steady.flags.c_contiguous and not w20.flags.writeable
+    serial = _sim(database, batch=n, parallel=False, wind=base, seed=3)
+    serial.reset(start)
+    serial.run(5)
+    serial_type = nb.typeof(serial._call[3][0])
     sim = _sim(database, batch=n, parallel=True, wind=base, seed=3)
     sim.reset(start)
     sim.run(5)
-    entry = sim._call[2]
     sim.set_wind_params(new)
     sim.run(20)
-    assert sim._call[2] is entry
-    chunks, data, result = len(sim._call[4]), sim._call[3], sim._call[4]
-    sig = tuple(nb.typeof(a) for a in (chunks, 0, 0, 0, data, result))
-    assert _run_parallel.overloads[sig].entry_point is entry  # the types the entry was made for
+    held = sim._call[3]
+    assert len(held) == min(n, 4 * nb.get_num_threads()) > 1
+    assert {nb.typeof(h) for h in held} == {serial_type}
+    assert sim._call[2] is _run_steps.overloads[(*(nb.typeof(0),) * 3, serial_type)].entry_point
     ref = _sim(database, batch=n, parallel=True, wind=base, seed=3)
     ref.reset(start)
     ref.run(5)
-    ref._call = None  # the new parameters through a freshly typed entry
     ref.set_wind_params(dataclasses.replace(new, steady_ned_mps=np.ascontiguousarray(steady),
                                             w20_mps=w20.copy()))
     ref.run(20)
+    serial.set_wind_params(new)
+    serial.run(20)
     assert np.array_equal(sim.state_array, ref.state_array)
+    assert np.array_equal(sim.state_array, serial.state_array)
