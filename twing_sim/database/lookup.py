@@ -491,8 +491,8 @@ def _forces_parallel(tables, body, out, start, stop):
     chunks = min(n, _CHUNKS)
     box = RecordBox(tables)
     for c in nb.prange(chunks):
-        tables = box.value
-        _forces_range(tables, body, out, lookup_scratch(tables.n_prop),
+        whole = box.value
+        _forces_range(whole, body, out, lookup_scratch(whole.n_prop),
                       start + c * n // chunks, start + (c + 1) * n // chunks)
 
 
