@@ -68,7 +68,7 @@ from twing_sim.plant.random_streams import (
 )
 
 __all__ = ["Gust", "W20_MPS", "Wind", "WindKernel", "WindKernelParams", "WindKernelState",
-           "WindParams", "dryden_psd", "dryden_scales", "wind_kernel", "wind_rows"]
+           "WindParams", "dryden_psd", "dryden_scales", "wind_kernel"]
 
 KT = 1852.0 / 3600.0
 W20_MPS = {"none": 0.0, "light": 15.0 * KT, "moderate": 30.0 * KT, "severe": 45.0 * KT}
@@ -311,19 +311,6 @@ def wind_kernel(t_s: np.ndarray, pos: np.ndarray, vel: np.ndarray, dt_s: float,
         _second_order(ku, z[i], np.int64(1), row[1], row[2])  # int64: one compile, not two
         _second_order(dt_s * airspeed / lw, z[i], np.int64(3), row[3], row[4])
     return worst
-
-
-@numba.njit(cache=True)
-def wind_rows(wind: WindKernel, a: int, b: int) -> WindKernel:
-    """The ``WindKernel`` of vehicles a..b-1 (views of the same arrays)."""
-    p, s = wind.params, wind.state
-    return WindKernel(WindKernelParams(p.steady_ned_mps[a:b], p.gust_start_s[a:b],
-                                       p.gust_duration_s[a:b], p.gust_hold_s[a:b],
-                                       p.gust_peak_ned_mps[a:b], p.w20_mps[a:b],
-                                       p.airspeed_floor_mps, p.altitude_floor_m,
-                                       p.ground_z_ned_m),
-                      WindKernelState(s.z[a:b], s.noise[a:b], s.cursor[a:b],
-                                      s.turbulence_ned_mps[a:b]))
 
 
 @numba.njit(cache=True)

@@ -15,12 +15,11 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numba as nb
 import numpy as np
 
 from twing_sim.plant.rigid_body import STATE_SIZE
 
-__all__ = ["LOG_KEYS", "MAX_BLOCK_BYTES", "MIN_BLOCK_ROWS", "LogBlock", "LogBlocks", "log_rows"]
+__all__ = ["LOG_KEYS", "MAX_BLOCK_BYTES", "MIN_BLOCK_ROWS", "LogBlock", "LogBlocks"]
 
 
 class LogBlock(NamedTuple):
@@ -109,13 +108,3 @@ class LogBlocks:
             parts.append(LogBlock(*(a[first:used] for a in block)))
         parts = parts[::-1] or [self.empty(0)]
         return {key: np.concatenate([getattr(p, key) for p in parts]) for key in LOG_KEYS}
-
-
-@nb.njit(cache=True)
-def log_rows(logs: LogBlock, a: int, b: int) -> LogBlock:
-    """The columns of vehicles a..b-1 of a block (views)."""
-    return LogBlock(logs.t_s[:, a:b], logs.state[:, a:b], logs.rpm[:, a:b],
-                    logs.surface_deflection_rad[:, a:b], logs.throttle_effective[:, a:b],
-                    logs.cmd_throttle[:, a:b], logs.cmd_surfaces_rad[:, a:b],
-                    logs.aero_force_body_N[:, a:b], logs.aero_moment_body_Nm[:, a:b],
-                    logs.wind_ned_mps[:, a:b], logs.out_of_table[:, a:b])
