@@ -8,10 +8,10 @@ Hover-v0")``, ``reset(seed=0)``, one ``step`` of the hover trim action; ``scenar
 ``scenarios.runner.run_scenario("hover-crosswind")`` up to its first controller update (set-up,
 trim, controller design and the first 4 ms steps); ``vector`` (not in the default ``--paths``):
 ``twing_sim.envs.vector.hover_vector(256)``, ``reset(seed=0)``, one step of zero actions (the
-parallel step kernel); ``solver`` (not in the default
+parallel run: groups of sub-envs on threads); ``solver`` (not in the default
 ``--paths``): a database worker's first condition (one numba and one BLAS thread,
 ``aero.database.solve_conditions`` of one medium-grid condition: the solver kernels'
-compile). The first two on one aero database (``--db FILE``,
+compile). The env, scenario and vector paths on one aero database (``--db FILE``,
 default the test database, built or found first, outside the timing: the compiled code does
 not depend on the grid), so the figures are numba's compilation and loading, not a database
 build. ``NUMBA_CACHE_DIR`` is a fresh temporary folder per repeat (``--repeat``, median);
