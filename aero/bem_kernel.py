@@ -39,6 +39,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from aero.kernel_cache import JIT
 from aero.vortex_ring import axial_flux_velocity
 
 _RPM_PER_RADPS = 60.0 / (2.0 * math.pi)
@@ -213,7 +214,7 @@ class Outputs(NamedTuple):
     k: np.ndarray
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(**JIT, inline="always")
 def _section(alpha, polar):
     """(c_l, c_d) of ``polar`` by linear lookup on its uniform alpha grid starting at
     alpha0 (= -pi), wrapped to [-pi, pi)."""
@@ -229,7 +230,7 @@ def _section(alpha, polar):
     return (1.0 - w) * cl_row[i] + w * cl_row[i + 1], (1.0 - w) * cd_row[i] + w * cd_row[i + 1]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(**JIT, inline="always")
 def _loss_factor(disc, r, sphi):
     """Prandtl tip x hub loss F (Prandtl's approximation of Goldstein's solution) at radius
     r, m, and inflow-angle sine sphi."""
@@ -242,7 +243,7 @@ def _loss_factor(disc, r, sphi):
     return max(f_t * f_h, 1e-4)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(**JIT, inline="always")
 def _element_residual(phi, phi0, v0, el, polar, disc, settings):
     """Normalised residual sigma c_l W/V_0 - 4 F (U_m/W)(w/V_0) of element ``el`` at inflow
     angle phi (its undisturbed angle phi0 and speed v0)."""
@@ -265,7 +266,7 @@ def _element_residual(phi, phi0, v0, el, polar, disc, settings):
     return Residual(res, w_res, cl, cd, vrs, f)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     """Safeguarded secant on the inflow angle phi of element ``el`` over the branch where
     W > 0.
@@ -356,7 +357,7 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
                            converged, slope, f_loss)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _row_at_reynolds(re, re_tab, table):
     """Interpolate a (n_re, n_alpha) table linearly in log10(Re), clamped."""
     n = re_tab.shape[0]
@@ -376,7 +377,7 @@ def _row_at_reynolds(re, re_tab, table):
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out):
     """Solve every element of condition i of ``cond`` at shaft speed omega (rad/s); return
     power, W.
@@ -507,7 +508,7 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out):
     return q_sum * omega
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def interp_scalar(x, xp, fp):
     """``np.interp(x, xp, fp)`` of one float x, by numpy's own operations and edge cases
     (numpy's ``arr_interp``, as numba's ``np.interp`` follows it: the same bits), without
@@ -534,14 +535,14 @@ def interp_scalar(x, xp, fp):
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _engine_power(rpm, tau, eng):
     """Power available P_idle + tau (P_full - P_idle) of ``eng`` at rpm and throttle tau, W."""
     idle = interp_scalar(rpm, eng.rpm, eng.idle_W)
     return idle + tau * (interp_scalar(rpm, eng.rpm, eng.full_W) - idle)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _engine_slope(rpm, tau, eng):
     """dP_avail/d(rpm) of the piecewise-linear engine curve, W per rev/min."""
     eng_rpm, eng_full, eng_idle = eng.rpm, eng.full_W, eng.idle_W
@@ -557,7 +558,7 @@ def _engine_slope(rpm, tau, eng):
     return s_idle + tau * (s_full - s_idle)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _predict_speed(model, tau, lo, hi, eng):
     """Shaft speed where ``model`` (a ``PowerModel``) of the absorbed power meets the engine
     curve ``eng`` at throttle tau.
@@ -594,7 +595,7 @@ def _predict_speed(model, tau, lo, hi, eng):
     return x
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(**JIT, parallel=True)
 def solve_batch(cond, match, eng, rotor, sec, settings, out):
     """Solve the N conditions ``cond`` of ``rotor`` in parallel into ``out``, at fixed shaft
     speed or power-matched (``match``, a ``PowerMatch``, to the engine ``eng``).
@@ -622,7 +623,7 @@ def solve_batch_serial(cond, match, eng, rotor, sec, settings, out):
     solve_rows(0, cond.vel_mps.shape[0], cond, match, eng, rotor, sec, settings, out)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
     """Conditions start..stop-1 of ``solve_batch`` on the calling thread (its arguments),
     each on its own: the body of its parallel loop (kept out of it: numba 0.68 loses writes

@@ -33,6 +33,7 @@ import numpy as np
 
 from aero import propeller as P
 from aero.geometry import AeroGeometry, SurfaceKind, wing_midchord_distance
+from aero.kernel_cache import JIT
 from aero.mesh import Grid, Mesh, SlipstreamEdge, build_mesh
 from aero.panel import (
     MeshInfluence,
@@ -336,7 +337,7 @@ def _normal_wash(mesh: Mesh, onset_cp: np.ndarray, deflect: np.ndarray) -> np.nd
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _panel_sum_kernel(force):
     k, p, c = force.shape
     out = np.empty((k, c))

@@ -1,9 +1,18 @@
-"""Whether calling a compiled kernel will compile it: numba's on-disk cache index is read,
-nothing is loaded (the notices a first run prints before it compiles for a while)."""
+"""The project's compiled kernels and numba's on-disk cache: the options every kernel is
+compiled with (``JIT``), and whether calling one will compile it (``compile_pending``: the
+cache index is read, nothing is loaded; the notices a first run prints before it compiles for
+a while)."""
 
 from __future__ import annotations
 
-__all__ = ["compile_pending"]
+__all__ = ["JIT", "compile_pending"]
+
+#: numba options of every compiled function of the project (``@numba.njit(**JIT, ...)``):
+#: cached on disk, and without the C-callable wrapper numba otherwise compiles into each
+#: function for its use as a first-class function value (``cfunc``-style addresses, which
+#: nothing of the project takes): a third of the LLVM IR of a fresh install's first env step
+#: (issue 17 item 1).
+JIT: dict = {"cache": True, "no_cfunc_wrapper": True}
 
 
 def compile_pending(dispatcher) -> bool:

@@ -31,6 +31,7 @@ import numba as nb
 import numpy as np
 import scipy.linalg
 
+from aero.kernel_cache import JIT
 from aero.mesh import Mesh
 from aero.vec import cross
 
@@ -221,7 +222,7 @@ def _packed(table: SegmentTable) -> RingTerms:
     return RingTerms(seg, leg, np.where(idx >= 0, idx, zero), np.ascontiguousarray(wgt))
 
 
-@nb.njit(cache=True, inline="always", fastmath=True)
+@nb.njit(**JIT, inline="always", fastmath=True)
 def _segment_term(x, s):
     """4 pi x velocity at point x of the unit segment s (a ``Filament``) from a to a + l with
     squared core radius core2 / |l|^2: the vector c = l x (x - a) and the factor k, velocity
@@ -240,7 +241,7 @@ def _segment_term(x, s):
     return c0, c1, c2, k * ((n1 >= 1e-12) * (n2 >= 1e-12))  # on an end point: nothing
 
 
-@nb.njit(cache=True, inline="always", fastmath=True)
+@nb.njit(**JIT, inline="always", fastmath=True)
 def _leg_term(x, s):
     """4 pi x velocity at point x of the unit semi-infinite leg s (a ``Filament``) from p = a
     along the unit d = l: c = d x (x - p), k = (1 + (x - p).d / |x - p|) / (|c|^2 + core^2)."""
@@ -255,7 +256,7 @@ def _leg_term(x, s):
     return c0, c1, c2, k * (nr >= 1e-12)
 
 
-@nb.njit(cache=True, inline="always", fastmath=True)
+@nb.njit(**JIT, inline="always", fastmath=True)
 def _term(is_leg, x, s):
     """``_leg_term`` or ``_segment_term`` at point x for the filament s."""
     if is_leg:
@@ -263,7 +264,7 @@ def _term(is_leg, x, s):
     return _segment_term(x, s)
 
 
-@nb.njit(cache=True, inline="always", fastmath=True)
+@nb.njit(**JIT, inline="always", fastmath=True)
 def _along(c0, c1, c2, dl, d, ii):
     """c . (direction d of block point ii)."""
     return c0 * dl[d, 0, ii] + c1 * dl[d, 1, ii] + c2 * dl[d, 2, ii]
@@ -283,7 +284,7 @@ class Block(NamedTuple):
     n: int
 
 
-@nb.njit(cache=True, inline="always", fastmath=True)
+@nb.njit(**JIT, inline="always", fastmath=True)
 def _fill_row(buf, s, is_leg, row, blk):
     """buf[:, s, :n]: the filament ``row`` (a leg or a segment: ``is_leg``, a constant at
     each call, so the loops have no branch) at the block's points, projected on their
@@ -307,7 +308,7 @@ def _fill_row(buf, s, is_leg, row, blk):
                 buf[d, s, ii] = k * _along(c0, c1, c2, dl, d, ii)
 
 
-@nb.njit(cache=True, parallel=True, fastmath=True)
+@nb.njit(**JIT, parallel=True, fastmath=True)
 def projected_influence(points, dirs, seg, leg, idx, wgt):
     """(P, D, M): the velocity induced by each unit ring (+ its wake) of a ``RingTerms``
     (``seg``, ``leg``, ``idx``, ``wgt``: its fields, as records may not nest in a parallel
@@ -679,7 +680,7 @@ class BoundOnset(NamedTuple):
     rows: np.ndarray
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _kutta_joukowski(gamma, induced, onset, rho, bound):
     """``PanelSystem.bound_loads`` after the induced velocities, fused (no temporaries), each
     value by the numpy form's operations in its order (strict IEEE, no contraction):

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from aero.kernel_cache import JIT
 from aero.vec import cross
 
 #: Sanity range for the annulus area ratio K_v of Eq. 2 (contracted / disc annulus area).
@@ -128,7 +129,7 @@ def slipstream_profiles(r_m, r_prime_m, v_ia, v_it, k_d) -> tuple[np.ndarray, np
 
 
 # --------------------------------------------------------------------------- Eq. 4
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _bracket(x, row, xp):
     """Per element e: the station interval i0 (xp[row[e], i0] <= x[e], clamped to the ends)
     and the clamped fraction t in [0, 1] across it (0 across a zero-width interval)."""

@@ -62,6 +62,7 @@ from aero.airfoil import (
     thin_airfoil_flap_effectiveness,
 )
 from aero.geometry import Body
+from aero.kernel_cache import JIT
 from aero.mesh import Mesh
 from aero.vec import cross
 
@@ -146,7 +147,7 @@ def _strip_sum(mat, x: np.ndarray) -> np.ndarray:
     return np.moveaxis(out, 0, 1)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _along_strip_dirs(f_inv, e_l, e_d, strip):
     """(F_p . e_L, F_p . e_D) (K, P) of the panel forces on their strips' directions (K, S, 3),
     with the bits of ``np.einsum("kpc,kpc->kp", f_inv, e[:, strip])``: that adds the
@@ -163,7 +164,7 @@ def _along_strip_dirs(f_inv, e_l, e_d, strip):
     return fl, fd
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _shared_extra(f_inv, fl_p, sign_l, denom, one_less_beta, chord_share, f_strip, strip):
     """Step 5's panel shares of the strip loads, fused: share = sign(L) F.e_L / denom +
     (1 - beta) c_p/c, extra = share f_strip, total = f_inv + extra (K, P, 3), each value by

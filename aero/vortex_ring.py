@@ -13,6 +13,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from aero.kernel_cache import JIT
+
 #: Coefficients of the empirical induced-velocity curve in the vortex-ring state,
 #: v/v_h = k0 + k1 x + k2 x^2 + k3 x^3 + k4 x^4 for -2 <= x = V_c/v_h <= 0
 #: (Leishman, Principles of Helicopter Aerodynamics, 2nd ed., 2006, Sec. 2.14.4, fit to the
@@ -45,7 +47,7 @@ def _vrs_table() -> tuple[np.ndarray, np.ndarray]:
 VRS_Z, VRS_G = _vrs_table()
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(**JIT, inline="always")
 def axial_flux_velocity(v, va, g_tab):
     """U_axial for the momentum balance: |V_a + v|, or |v| g(z) in the vortex-ring state."""
     if v != 0.0:

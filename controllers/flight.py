@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from aero.kernel_cache import JIT
 from controllers.design import Schedule, design_flight_schedule, design_hover_schedule
 from controllers.hover import HoverController, HoverReference, state_vector
 from controllers.lqr import ScheduledLqr
@@ -49,7 +50,7 @@ class TrackTarget(NamedTuple):
     down_m: float
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _reference_kernel(quats, blend, target, x, track_point, out):
     """The reference state (module docstring) into ``out`` (13,): the trim attitude nlerp'ed
     between the schedule points of ``blend`` (a ``Blend``), turned by the heading psi;

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from aero.kernel_cache import JIT
 from controllers.design import Schedule
 from controllers.mixer import Mixer, MixerArrays, mix_kernel
 from twing_sim.sim.simulator import compiled_entry
@@ -26,13 +27,13 @@ from twing_sim.sim.simulator import compiled_entry
 __all__ = ["LawGains", "LawMemory", "LawOutput", "ScheduledLqr", "law_kernel", "path_error"]
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _quat_mul(a0, a1, a2, a3, b0, b1, b2, b3):
     return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
             a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1, a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def path_error(x, x_ref, psi, out):
     """``T(psi) error_state(x, x_ref)`` (``twing_sim.sim.trim.error_state``) into out (12,)."""
     c, s = math.cos(psi), math.sin(psi)
@@ -80,7 +81,7 @@ class LawOutput(NamedTuple):
     applied: np.ndarray
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def law_kernel(x, x_ref, psi, blend, law, memory, out):
     """One update of the law (module docstring) from the state x (13,) and reference x_ref
     (13,) at path heading ``psi`` rad, the gains blended by ``blend`` (a ``Blend``); the

@@ -26,6 +26,8 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from aero.kernel_cache import JIT
+
 __all__ = ["VIRTUAL_INPUTS", "MixResult", "Mixer", "MixerArrays", "actuator_limits",
            "mix_kernel"]
 
@@ -107,7 +109,7 @@ class Mixer:
         return MixResult(inputs, applied, np.abs(applied - v) > 1e-9)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def mix_kernel(v, mixer, inputs, applied):
     """``Mixer.mix`` compiled: per-actuator ``inputs`` and the ``applied`` virtual inputs
     of the virtual inputs ``v`` (6,) through ``mixer`` (a ``MixerArrays``); returns True

@@ -9,6 +9,9 @@ borrowed value, valid while the structref is, which the caller holds for the who
 This lets the step read its held arguments itself (``twing_sim.sim.kernel._run_steps``)
 instead of through a counting layer above it that numba would compile, optimise and emit
 with the whole step again (issue 17 item 1).
+
+Also here: the numba options of the functions the step reaches (``NO_NRT``, ``INNER``), one
+rule for the plant, database and simulator layers that compile them.
 """
 
 from __future__ import annotations
@@ -21,7 +24,18 @@ from numba.core import cgutils, errors
 from numba.core.runtime.nrtdynmod import _meminfo_struct_type
 from numba.extending import intrinsic
 
-__all__ = ["field"]
+from aero.kernel_cache import JIT
+
+__all__ = ["INNER", "NO_NRT", "field"]
+
+# numba options of every function the step reaches: the project's (``aero.kernel_cache.JIT``),
+# compiled without reference counting (``_nrt``, a numba option its type stubs do not list;
+# twing_sim.sim.kernel's docstring).
+NO_NRT: dict = {**JIT, "_nrt": False}
+#: ``NO_NRT`` for functions only compiled code calls: no CPython wrapper either (never called
+#: from Python, ``tests/twing_sim/sim/test_kernel_wrappers.py``; a wrapper unboxes every
+#: argument, hundreds of record members where the function takes records).
+INNER: dict = {**NO_NRT, "no_cpython_wrapper": True}
 
 
 @intrinsic

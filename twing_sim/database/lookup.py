@@ -47,7 +47,8 @@ import numpy as np
 from numba import types as nb_types
 from numba.experimental import structref
 
-from twing_sim.database.borrow import field
+from aero.kernel_cache import JIT
+from twing_sim.database.borrow import INNER, NO_NRT, field
 from twing_sim.database.record_box import RecordBox
 from twing_sim.database.simd import WIDTH, weighted_rows8, weighted_rows16
 
@@ -86,24 +87,16 @@ class AeroLoads(NamedTuple):
     out_of_table: np.ndarray  # (N,) int64: counter, +1 per call with any axis clamped
 
 
-# numba options of every function the step reaches: compiled without reference counting
-# (``_nrt``, a numba option its type stubs do not list; twing_sim.sim.kernel's docstring)
-NO_NRT: dict = {"cache": True, "_nrt": False}
-#: ``NO_NRT`` for functions only compiled code calls: no CPython wrapper (never called from
-#: Python; the wrapper of a function taking records costs compile time, issue 17 item 1).
-INNER: dict = {**NO_NRT, "no_cpython_wrapper": True}
-#: The same for the reference-counting functions only compiled code calls.
-INNER_NRT: dict = {"cache": True, "no_cpython_wrapper": True}
 
 
-@nb.njit(**NO_NRT)
+@nb.njit(**INNER)
 def _flight_condition_one(u, v, w):
     s = -1.0 if u < 0.0 else 1.0
     speed = math.sqrt(u * u + v * v + w * w)  # V = 0: atan2(0, 0) = 0, so alpha = beta = 0
     return s * speed, math.atan2(s * w, abs(u)), math.atan2(s * v, math.hypot(u, w))
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _flight_condition_batch(vel):
     n = vel.shape[0]
     out = np.empty((3, n))
@@ -172,7 +165,7 @@ LOOKUP_TABLES_FIELDS = ("low", "high", "rows", "deflection_rad", "n_prop",
 structref.define_proxy(LookupTables, LookupTablesType, list(LOOKUP_TABLES_FIELDS))
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def make_lookup_tables(low, high, rows, deflection_rad, n_prop, throttle_mean_weights,
                        throttle_diff_weights):
     """A ``LookupTables`` of these fields (the arrays shared, not copied). Compiled and cached:
@@ -303,7 +296,7 @@ def new_lookup_scratch(n_prop):
 
 
 #: ``new_lookup_scratch`` compiled (for compiled callers).
-lookup_scratch = nb.njit(cache=True)(new_lookup_scratch)
+lookup_scratch = nb.njit(**JIT)(new_lookup_scratch)
 
 
 @nb.njit(**INNER)
@@ -403,7 +396,7 @@ def _point(inputs, i):
                        inputs.density_ratio[i])
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _lookup_range(tables, inputs, out, start, stop):
     _lookup_rows(table_view(tables), inputs, out, lookup_scratch(tables.n_prop), start, stop)
 
@@ -417,7 +410,7 @@ def _lookup_rows(tables, inputs, out, scr, start, stop):
             out.out_of_table[i] += 1
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def lookup_kernel_into(tables, inputs, out):
     """Compiled batched lookup writing into preallocated outputs (one thread).
 
@@ -428,7 +421,7 @@ def lookup_kernel_into(tables, inputs, out):
     _lookup_range(tables, inputs, out, np.int64(0), inputs.V.shape[0])
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(**JIT, parallel=True)
 def lookup_kernel_parallel_into(tables, inputs, out):
     """As ``lookup_kernel_into`` on all numba threads (same results, bit for bit); for large
     batches called from Python or serial compiled code (not from inside another prange)."""
@@ -439,7 +432,7 @@ def lookup_kernel_parallel_into(tables, inputs, out):
         _lookup_range(box.value, inputs, out, c * n // chunks, (c + 1) * n // chunks)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def lookup_kernel(tables, inputs, out_of_table):
     """As ``lookup_kernel_into`` into new arrays; returns (force (N, 3), moment (N, 3), rpm,
     power) and increments ``out_of_table`` (N,) int64."""
@@ -450,7 +443,7 @@ def lookup_kernel(tables, inputs, out_of_table):
     return out.force_body_N, out.moment_body_Nm, out.rpm, out.power_W
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _forces_range(tables, body, out, scr, start, stop):
     """Rows start..stop-1 of ``AeroTables.forces`` on the scratch ``scr``
     (``new_lookup_scratch``)."""
@@ -458,7 +451,7 @@ def _forces_range(tables, body, out, scr, start, stop):
                  body, out, scr, start, stop)
 
 
-@nb.njit(**NO_NRT)
+@nb.njit(**INNER)
 def throttle_mix_row(throttle, i, w_mean, w_diff):
     """The lookup's mean and differential (starboard - port) throttle of row i of the
     throttles ``throttle`` (N, n_prop), by the tables' weights (n_prop,)
@@ -485,7 +478,7 @@ def _forces_rows(view, w_mean, w_diff, body, out, scr, start, stop):
             out.out_of_table[i] += 1
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(**JIT, parallel=True)
 def _forces_parallel(tables, body, out, start, stop):
     n = stop - start
     chunks = min(n, _CHUNKS)

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from aero.kernel_cache import JIT
 from twing_sim.plant.wind import W20_MPS, WindParams
 from twing_sim.sim.simulator import compiled_entry
 
@@ -163,7 +164,7 @@ class Randomisation:
 
 
 # --------------------------------------------------------------------------- kernels
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _reference(t, hover_s, accel_s, cruise_s, decel_s, v_c):
     """(north position m, north velocity m/s) of the trapezoidal profile at time t."""
     t1, t2 = hover_s, hover_s + accel_s
@@ -184,7 +185,7 @@ def _reference(t, hover_s, accel_s, cruise_s, decel_s, v_c):
     return d3 + 0.5 * v_c * decel_s, 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def commands_kernel(params, action, x, out):
     """Actions (N, k) in [-1, 1] (clipped) to throttle (N, n_prop) and surfaces (N, n_surf).
     mode 0 (actuators): throttle (a + 1) / 2, surface mid + half a. mode 1 (rates): body rate
@@ -221,7 +222,7 @@ def commands_kernel(params, action, x, out):
                                      surf_mid[s] + surf_half[s])
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def observe_kernel(plant, params, out):
     """Observation (N, 21 + n_prop + n_surf), reward (N,), terminated (N,) and metrics
     (N, 4): position error

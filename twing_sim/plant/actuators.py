@@ -29,6 +29,9 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from aero.kernel_cache import JIT
+from twing_sim.database.borrow import INNER
+
 __all__ = [
     "FAULT_FLOATING", "FAULT_NONE", "FAULT_STUCK", "ActuatorKernel", "ActuatorParams",
     "actuator_into", "actuator_step",
@@ -104,7 +107,7 @@ class ActuatorParams:
         return ActuatorKernel(pole, self.rate_limit_radps, self.min_rad, self.max_rad)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def actuator_step(deflection, command, dt, fault, params, out):
     """Deflections (N, n_surf) rad after ``dt`` s toward ``command`` (N, n_surf) rad, with
     per-vehicle, per-surface ``fault`` codes (N, n_surf) int; ``out`` may be ``deflection``.
@@ -113,7 +116,7 @@ def actuator_step(deflection, command, dt, fault, params, out):
     return out
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def actuator_into(deflection, command, dt, fault, params, out):
     """``actuator_step`` into ``out``, returning nothing and allocating nothing (callable
     from the simulator's step, compiled without reference counting)."""

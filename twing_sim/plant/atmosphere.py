@@ -27,6 +27,9 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from aero.kernel_cache import JIT
+from twing_sim.database.borrow import INNER
+
 __all__ = [
     "AtmosphereParams", "G0_MPS2", "GAMMA_AIR", "Isa", "R_AIR_JPKGK", "geopotential_altitude",
     "isa", "isa_kernel", "isa_point",
@@ -69,14 +72,14 @@ class AtmosphereParams:
         return isa(self.origin_altitude_m - z, geometric=True)
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(**INNER)
 def geopotential_altitude_point(h_geometric_m: float) -> float:
     """Geopotential altitude (m) of a geometric altitude (m)."""
     return EARTH_RADIUS_GEOPOTENTIAL_M * h_geometric_m / (EARTH_RADIUS_GEOPOTENTIAL_M
                                                           + h_geometric_m)
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(**INNER)
 def isa_point(h_geopotential_m: float) -> Isa:
     """``Isa`` of scalars (T K, p Pa, rho kg/m^3, a m/s) at a geopotential altitude, clamped
     to -5..20 km."""
@@ -91,7 +94,7 @@ def isa_point(h_geopotential_m: float) -> Isa:
     return Isa(t, p, p / (R_AIR_JPKGK * t), math.sqrt(GAMMA_AIR * R_AIR_JPKGK * t))
 
 
-@numba.njit(cache=True)
+@numba.njit(**JIT)
 def isa_kernel(h_m: np.ndarray, geometric: bool, out: np.ndarray) -> None:
     """Batched ISA: ``h_m`` (n,) altitudes (geometric when ``geometric``), ``out`` (n, 4) gets
     T, p, rho, a per row."""

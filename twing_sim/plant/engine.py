@@ -41,6 +41,9 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from aero.kernel_cache import JIT
+from twing_sim.database.borrow import INNER
+
 __all__ = [
     "DEFAULT_THROTTLE_TIME_CONSTANT_S", "ENGINE_ROTATING_INERTIA_KGM2", "EngineKernel",
     "EngineParams",
@@ -198,12 +201,12 @@ class EngineParams:
 
 
 # --------------------------------------------------------------------------- kernels
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def _clip01(x):
     return min(max(x, 0.0), 1.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def throttle_lag_step(throttle, command, dt, params, out):
     """Effective throttle (N, n_prop) after ``dt`` s toward ``command`` (N, n_prop, clipped
     0..1), exact first-order discretisation; ``out`` may be ``throttle``. Returns ``out``."""
@@ -211,7 +214,7 @@ def throttle_lag_step(throttle, command, dt, params, out):
     return out
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def throttle_lag_into(throttle, command, dt, params, out):
     """``throttle_lag_step`` into ``out``, returning nothing and allocating nothing (callable
     from the simulator's step, compiled without reference counting)."""
@@ -223,7 +226,7 @@ def throttle_lag_into(throttle, command, dt, params, out):
             out[i, p] = _clip01(c + (throttle[i, p] - c) * decay)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _interp_held(x, xp, fp, n):
     """np.interp(x, xp[:n], fp[:n]) (held beyond the ends)."""
     if x <= xp[0]:
@@ -242,7 +245,7 @@ def _interp_held(x, xp, fp, n):
     return slope * (x - xp[lo]) + fp[lo]
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def shaft_power_W(rpm, throttle, params, out):
     """Shaft power available (N, n_prop) W at rpm (N, n_prop) and effective throttle."""
     rpm_t, full_t, idle_t, n_pts = params.rpm_table, params.power_full_W, \
@@ -257,7 +260,7 @@ def shaft_power_W(rpm, throttle, params, out):
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def rotor_momentum_body(rpm, momentum_per_radps, out):
     """h (N, 3) body N m s from rpm (N, n_prop) and ``rotor_momentum_per_radps``."""
     for i in range(rpm.shape[0]):
@@ -265,7 +268,7 @@ def rotor_momentum_body(rpm, momentum_per_radps, out):
     return out
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def rotor_momentum_row(rpm, i, momentum_per_radps, out):
     """Row i of ``rotor_momentum_body``."""
     hx = hy = hz = 0.0
@@ -277,7 +280,7 @@ def rotor_momentum_row(rpm, i, momentum_per_radps, out):
     out[i, 0], out[i, 1], out[i, 2] = hx, hy, hz
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def rotor_spinup_moment_body(rpm_rate_per_s, momentum_per_radps, out):
     """Spin-up reaction -dh/dt (N, 3) body N m from d(rpm)/dt (N, n_prop), rpm/s."""
     rotor_momentum_body(rpm_rate_per_s, momentum_per_radps, out)

@@ -35,6 +35,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from aero.kernel_cache import JIT
+from twing_sim.database.borrow import INNER, NO_NRT
 from twing_sim.plant.quaternion import rotation_entries
 
 __all__ = ["BodyMotion", "ContactForces", "GroundKernel", "GroundParams", "contact_row",
@@ -140,20 +142,20 @@ class GroundParams:
                    float(ground_z_ned_m), float(slip_speed_mps))
 
 
-@numba.njit(cache=True)
+@numba.njit(**JIT)
 def rotation_body_to_ned(q: np.ndarray, r: np.ndarray) -> None:
     """Rotation matrix R (3, 3) of a scalar-first quaternion (normalised here): v_ned = R v_b."""
     _rotation(q[0], q[1], q[2], q[3], r)
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(**NO_NRT)
 def _rotation(qw: float, qx: float, qy: float, qz: float, r: np.ndarray) -> None:
     n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     r[0, 0], r[0, 1], r[0, 2], r[1, 0], r[1, 1], r[1, 2], r[2, 0], r[2, 1], r[2, 2] = \
         rotation_entries(qw / n, qx / n, qy / n, qz / n)
 
 
-@numba.njit(cache=True)
+@numba.njit(**JIT)
 def ground_contact_kernel(pos: np.ndarray, vel: np.ndarray, quat: np.ndarray,
                           omega: np.ndarray, ground: GroundKernel, out: ContactForces) -> None:
     """Contact of N vehicles (CG position / velocity (N, 3) NED, quaternion (N, 4), body rates
@@ -165,7 +167,7 @@ def ground_contact_kernel(pos: np.ndarray, vel: np.ndarray, quat: np.ndarray,
         contact_row(body, ground, r, i, out)
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(**INNER)
 def contact_row(body: BodyMotion, ground: GroundKernel, r: np.ndarray, i: int,
                 out: ContactForces) -> None:
     """``ground_contact_kernel`` for one vehicle (``body``), writing row i of ``out``; ``r``

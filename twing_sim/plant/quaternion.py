@@ -16,6 +16,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from aero.kernel_cache import JIT
+
 __all__ = [
     "quat_conjugate", "quat_from_axis_angle", "quat_from_matrix", "quat_multiply",
     "quat_normalize", "quat_rotate", "quat_rotate_inverse", "quat_to_matrix",
@@ -23,7 +25,7 @@ __all__ = [
 ]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(**JIT, inline="always")
 def rotation_entries(qw, qx, qy, qz):
     """R(q) of a unit quaternion as its 9 entries, row by row (r00, r01, r02, r10, ..., r22),
     v_ned = R v_body: the compiled form of ``quat_to_matrix`` (inlined where it is called, so

@@ -52,6 +52,8 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from aero.kernel_cache import JIT
+from twing_sim.database.borrow import INNER
 from twing_sim.plant.quaternion import quat_to_matrix, rotation_entries
 
 __all__ = [
@@ -136,7 +138,7 @@ class RigidBodyParams:
 
 
 # --------------------------------------------------------------------------- kernels
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def _derivative_row(x, i, loads, params, out):
     """out[i] = f(x[i]) for one vehicle (scalar code, no temporaries); ``loads`` a
     ``BodyLoads``, ``params`` a ``RigidBodyKernel``."""
@@ -169,20 +171,20 @@ def _derivative_row(x, i, loads, params, out):
     out[i, 12] = ji[2, 0] * tx + ji[2, 1] * ty + ji[2, 2] * tz
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def _stage_row(x, k, a, i, out):
     for j in range(x.shape[1]):
         out[i, j] = x[i, j] + a * k[i, j]
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def _combine_row(x, k1, k2, k3, k4, dt, i, out):
     c = dt / 6.0
     for j in range(x.shape[1]):
         out[i, j] = x[i, j] + c * (k1[i, j] + 2.0 * k2[i, j] + 2.0 * k3[i, j] + k4[i, j])
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def _normalize_row(x, i, offset):
     w, a, b, c = x[i, offset], x[i, offset + 1], x[i, offset + 2], x[i, offset + 3]
     s = 1.0 / math.sqrt(w * w + a * a + b * b + c * c)
@@ -192,7 +194,7 @@ def _normalize_row(x, i, offset):
     x[i, offset + 3] = c * s
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def normalize_quaternions(x, offset):
     """Renormalise, in place, the quaternion stored at columns offset..offset+3 of each row."""
     for i in range(x.shape[0]):
@@ -200,7 +202,7 @@ def normalize_quaternions(x, offset):
     return x
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def derivatives(state, force, moment, rotor_momentum, params, out):
     """d(state)/dt (N, 13) into ``out``; force (N, 3) body N, moment (N, 3) body N m about
     the CG, rotor_momentum (N, 3) body N m s; ``params`` a ``RigidBodyKernel``
@@ -211,7 +213,7 @@ def derivatives(state, force, moment, rotor_momentum, params, out):
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def rk4_stage(x, k, a, out):
     """out = x + a k (all rows): the state at which an RK4 stage is evaluated."""
     for i in range(x.shape[0]):
@@ -219,7 +221,7 @@ def rk4_stage(x, k, a, out):
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def rk4_combine(x, k1, k2, k3, k4, dt, out):
     """out = x + dt/6 (k1 + 2 k2 + 2 k3 + k4) (all rows; ``out`` may be ``x``)."""
     for i in range(x.shape[0]):
@@ -227,7 +229,7 @@ def rk4_combine(x, k1, k2, k3, k4, dt, out):
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def rk4_step_into(state, dt, force, moment, rotor_momentum, params, out):
     """One RK4 step of ``dt`` s with force, moment and rotor momentum held constant; the
     result (quaternion renormalised) goes to ``out`` (N, 13), which may be ``state``."""
@@ -252,7 +254,7 @@ def rk4_step_into(state, dt, force, moment, rotor_momentum, params, out):
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def rk4_step(state, dt, force, moment, rotor_momentum, params):
     """``rk4_step_into`` into a new (N, 13) array."""
     return rk4_step_into(state, dt, force, moment, rotor_momentum, params,

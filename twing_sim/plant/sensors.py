@@ -59,6 +59,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from aero.kernel_cache import JIT
 from twing_sim.plant.atmosphere import G0_MPS2, geopotential_altitude_point, isa_point
 from twing_sim.plant.ground import rotation_body_to_ned
 from twing_sim.plant.random_streams import (
@@ -227,7 +228,7 @@ class SensorParams(NamedTuple):
         return cls.from_config(vehicle.sensors, dt_s, imu_lever_m=tuple(pos - cg), **kwargs)
 
 
-@numba.njit(cache=True)
+@numba.njit(**JIT)
 def _truth(s: int, i: int, truth: SensorTruth, model: SensorParams, r: np.ndarray,
            e: np.ndarray) -> float:
     """Error-space truth of sensor ``s`` for vehicle ``i`` (``r``: its body-to-NED rotation)
@@ -267,7 +268,7 @@ def _truth(s: int, i: int, truth: SensorTruth, model: SensorParams, r: np.ndarra
     return t
 
 
-@numba.njit(cache=True)
+@numba.njit(**JIT)
 def _emit(s: int, e: np.ndarray, temp: float, home: np.ndarray, scale: np.ndarray,
           out: np.ndarray) -> None:
     """Convert the measured error-space values e of sensor s into its reading fields (out[0:])."""
@@ -285,7 +286,7 @@ def _emit(s: int, e: np.ndarray, temp: float, home: np.ndarray, scale: np.ndarra
         out[o + 1] = temp
 
 
-@numba.njit(cache=True)
+@numba.njit(**JIT)
 def sensors_reset_kernel(mask, truth: SensorTruth, model: SensorParams, state: SensorState,
                          noise, cursor) -> int:
     """Reset the vehicles in ``mask``: step counter 0, turn-on and initial Gauss-Markov biases
@@ -320,7 +321,7 @@ def sensors_reset_kernel(mask, truth: SensorTruth, model: SensorParams, state: S
     return worst
 
 
-@numba.njit(cache=True)
+@numba.njit(**JIT)
 def sensors_step_kernel(truth: SensorTruth, model: SensorParams, state: SensorState, noise,
                         cursor) -> int:
     """Sample the sensors of N vehicles at their current state (truth arrays (N, 3), quat

@@ -59,6 +59,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from aero.kernel_cache import JIT
+from twing_sim.database.borrow import INNER, NO_NRT
 from twing_sim.plant.arrays import kernel_array
 from twing_sim.plant.random_streams import (
     NormalBlocks,
@@ -221,7 +223,7 @@ class WindParams:
                    np.concatenate([p.w20_mps for p in params]), *floors.pop())
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(**INNER)
 def _scales(h_m: float, w20: float, floor_m: float) -> tuple[float, float, float, float]:
     """(L_u = L_v, L_w, sigma_u = sigma_v, sigma_w) at height h (clamped)."""
     h = min(max(h_m, floor_m), ALTITUDE_CEILING_M)
@@ -230,7 +232,7 @@ def _scales(h_m: float, w20: float, floor_m: float) -> tuple[float, float, float
     return h / b ** 1.2, h, sigma_w / b ** 0.4, sigma_w
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(**NO_NRT)
 def _second_order(k: float, z: np.ndarray, j: int, n1: float, n2: float) -> None:
     """Advance the unit-variance double-pole state z[j], z[j + 1] by k = dt V / L (exact)."""
     e = math.exp(-k)
@@ -256,7 +258,7 @@ def _second_order(k: float, z: np.ndarray, j: int, n1: float, n2: float) -> None
     z[j + 1] = a2 + g21 * n1 + g22 * n2
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(**NO_NRT)
 def wind_kernel(t_s: np.ndarray, pos: np.ndarray, vel: np.ndarray, dt_s: float,
                 wind: WindKernel, wind_out: np.ndarray) -> int:
     """Wind of N vehicles at their times ``t_s`` (N,) and NED positions / velocities (N, 3)
@@ -313,7 +315,7 @@ def wind_kernel(t_s: np.ndarray, pos: np.ndarray, vel: np.ndarray, dt_s: float,
     return worst
 
 
-@numba.njit(cache=True)
+@numba.njit(**JIT)
 def turbulence_reset_kernel(mask: np.ndarray, z: np.ndarray, noise: np.ndarray,
                             cursor: np.ndarray) -> int:
     """Draw stationary (unit-variance) turbulence states for the vehicles in ``mask``."""

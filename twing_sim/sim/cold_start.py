@@ -32,8 +32,8 @@ __all__ = ["COLD_COMPILE_S", "HELPER_ENV", "CompileHelper", "compile_ahead", "co
            "compile_pending"]
 
 #: Seconds of the plant kernels' first compilation on a 2-core AMD EPYC (the first env step's
-#: ~30 s wall with the compile helper, 2026-12-21: ``benchmarks/bench_cold_start.py``).
-COLD_COMPILE_S = 30
+#: ~21 s wall with the compile helper, 2026-12-21: ``benchmarks/bench_cold_start.py``).
+COLD_COMPILE_S = 20
 #: Environment variable: "0" compiles in the calling process only (no helper process).
 HELPER_ENV = "TWING_SIM_COMPILE_HELPER"
 
@@ -102,9 +102,10 @@ def _helpers_allowed() -> bool:
 
 
 def compile_ahead(dispatcher, signature: tuple) -> CompileHelper | None:
-    """Start compiling ``dispatcher`` (a module-level ``numba.njit(cache=True)`` function)
-    for ``signature`` (a tuple of numba types, what ``numba.typeof`` gives the arguments it
-    will be called with) in a child process, into numba's on-disk cache.
+    """Start compiling ``dispatcher`` (a module-level compiled function cached on disk,
+    ``numba.njit(**aero.kernel_cache.JIT)``) for ``signature`` (a tuple of numba types, what
+    ``numba.typeof`` gives the arguments it will be called with) in a child process, into
+    numba's on-disk cache.
 
     Returns the ``CompileHelper``, or None where there is nothing to gain: the kernel is
     compiled in this process or cached on disk (``compile_pending``), helpers are off

@@ -53,19 +53,26 @@ output). The stage derivative
 evaluate, through ``stage_derivative(plant, xs, wind, thr, defl, var)``
 (``Simulator.kernel_plant()`` gives ``plant``).
 
-Compile time (issue 17 item 1; a fresh install compiles all of this once, ~25 s of CPU, in
+Compile time (issue 17 item 1; a fresh install compiles all of this once, ~17 s of CPU, in
 a helper process beside the first step's set-up: ``twing_sim.sim.cold_start``): numba
 re-optimises and re-emits every callee's code inside each caller it is linked into, so each
 compiled layer above the step costs the whole tree again (Python calls ``_run_steps``
 itself, also for the parallel run: a numba ``prange`` kernel around it compiled the tree a
-second time, in ~45 s, where the threads now cost nothing to compile); a read of a
-record's field loads the whole record, and LLVM's SROA pass splitting those loads was most of
-``_run_steps``' own compile time, so the step reads each field once before its loops and
-calls each record-taking function from one site (the RK4 stages in a loop); functions only
-compiled code calls have no CPython wrapper (``no_cpython_wrapper``: unboxing hundreds of
-record members is code to compile); and the structrefs built from Python are made by cached
-compiled factories (``make_plant_params``, ``lookup.make_lookup_tables``), not by the proxy's
-constructor, which numba compiles afresh in every process.
+second time, in ~45 s, where the threads now cost nothing to compile). A record held in a
+local variable lives in a stack slot: each use in a later block loads it whole, and numba
+clears it (a load and a store of the whole record) wherever it dies, on every path out of the
+loops; LLVM's SROA pass splitting those loads and stores field by field was most of
+``_run_steps``' own compile time (3.0 of its ~8 s). So the step reads every field its loops
+use once, from records that are values of its first block only (numba keeps those out of
+stack slots), holds each record it passes on once, and leaves its loops by one path, where
+``_held_to_here`` is the held records' last use (each cleared once: 0.7 s); it calls each
+record-taking function from one site (the RK4 stages in a loop). Functions only compiled
+code calls have no CPython wrapper and none has numba's C-callable wrapper (``borrow.INNER``
+and ``aero.kernel_cache.JIT``: the wrappers unbox every argument, hundreds of record
+members, and were a third of the LLVM IR of a first env step); and the structrefs built from
+Python are made by cached compiled factories (``make_plant_params``,
+``lookup.make_lookup_tables``), not by the proxy's constructor, which numba compiles afresh in
+every process.
 """
 
 from __future__ import annotations
@@ -78,7 +85,8 @@ import numpy as np
 from numba import types
 from numba.experimental import structref
 
-from twing_sim.database.borrow import field
+from aero.kernel_cache import JIT
+from twing_sim.database.borrow import INNER, NO_NRT, field
 from twing_sim.database.lookup import (
     AeroLoads,
     LookupInputs,
@@ -152,7 +160,7 @@ PLANT_PARAMS_FIELDS = ("rigid_body", "engine", "actuators", "ground", "tables",
 structref.define_proxy(PlantParams, PlantParamsType, list(PLANT_PARAMS_FIELDS))
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def make_plant_params(rigid_body, engine, actuators, ground, tables, density_inv_m3pkg,
                       origin_altitude_m, dt_s, ground_substeps, foot_reach_m):
     """A ``PlantParams`` of these fields (``PLANT_PARAMS_FIELDS``; the arrays shared). Compiled
@@ -272,7 +280,7 @@ class KernelData(NamedTuple):
 
 
 # ----------------------------------------------------------------------------- kernels
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def _bad_column(x, i):
     """First non-finite column of row i; ``_NORM`` for a quaternion norm^2 of 0 or inf."""
     for j in range(STATE_SIZE):
@@ -284,7 +292,7 @@ def _bad_column(x, i):
     return -1
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def _may_touch(x, i, feet, ground_z, foot_reach, dt):
     """True if a foot of vehicle i (``feet`` (F, 3) body m from the CG, the farthest
     ``foot_reach`` m) is in the ground (NED z ``ground_z``) or could reach it within ``dt``."""
@@ -298,7 +306,7 @@ def _may_touch(x, i, feet, ground_z, foot_reach, dt):
     return x[i, 2] + low + reach >= ground_z
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def _air_data(xs, i, wind, origin_altitude_m, density_inv):
     """(V, alpha, beta, ISA density ratio) of vehicle i at the stage state ``xs[i]`` (the NED
     origin at ``origin_altitude_m``, the ratio to the density 1 / ``density_inv``)."""
@@ -315,7 +323,7 @@ def _air_data(xs, i, wind, origin_altitude_m, density_inv):
     return V, al, be, ratio
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(**INNER)
 def _loads_row(xs, i, inputs, rigid_body, ground, rotor_momentum_per_radps, scr, k):
     """After the lookup (aero force / moment in ``scr``, a ``LoadsScratch``): ground contact,
     rotor momentum, variation and the rigid-body derivative of vehicle i into ``k[i]``
@@ -345,7 +353,7 @@ def _loads_row(xs, i, inputs, rigid_body, ground, rotor_momentum_per_radps, scr,
     _derivative_row(xs, i, body, rigid_body, k)
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def _throttle_mix(thr, w_mean, w_diff, th, td):
     """The lookup's mean ``th`` and differential (starboard - port) ``td`` throttle (N,) of
     the effective throttles ``thr`` (N, n_prop), by the weights (n_prop,) of the tables
@@ -367,7 +375,7 @@ def plant_view(plant):
                      field(plant, "foot_reach_m"))
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(**INNER)
 def _stage_rows(xs, wind, inputs, plant, scr, k):
     """Derivatives of all vehicles at the stage states ``xs`` (N, 13) into ``k`` (N, 13),
     with the wind (N, 3) NED and ``inputs`` (a ``StageInputs``) held: air data per vehicle,
@@ -390,7 +398,7 @@ def _stage_rows(xs, wind, inputs, plant, scr, k):
         _loads_row(xs, i, inputs, rb, ground, mom, ls, k)
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(**INNER)
 def _stage_loads_one(xs, i, wind, inputs, plant, scr, k):
     """``_stage_rows`` of vehicle i alone (its own lookup); ``plant`` a ``PlantView``."""
     V, al, be, ratio = _air_data(xs, i, wind, plant.origin_altitude_m, plant.density_inv_m3pkg)
@@ -404,7 +412,7 @@ def _stage_loads_one(xs, i, wind, inputs, plant, scr, k):
                plant.engine.rotor_momentum_per_radps, ls, k)
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(**INNER)
 def _vehicle_step(x, i, wind, inputs, plant, scr, logs, row, c0):
     """RK4 of vehicle i over a step in ``plant.ground_substeps`` sub-steps (``plant`` a
     ``PlantView``), from x[i] into ``scr.x_new[i]``; the aero loads at the step's start go
@@ -463,7 +471,7 @@ def new_scratch(n, n_prop, n_feet, stage):
 
 
 #: ``new_stage_scratch`` compiled (for compiled callers: ``stage_derivative``).
-make_stage_scratch = nb.njit(cache=True)(new_stage_scratch)
+make_stage_scratch = nb.njit(**JIT)(new_stage_scratch)
 
 
 def scratch_for(n, n_prop, n_feet) -> Scratch:
@@ -473,7 +481,7 @@ def scratch_for(n, n_prop, n_feet) -> Scratch:
                        new_stage_scratch(n, n_prop, n_feet, new_lookup_scratch(n_prop)))
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(**INNER)
 def _check_rows(x, near):
     """(vehicle, column) of the first bad row among the vehicles not ``near``, or (-1, -1)."""
     for i in range(x.shape[0]):
@@ -484,7 +492,7 @@ def _check_rows(x, near):
     return -1, -1
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(**INNER)
 def _write_log_row(logs, row, c0, t_s, v, wind):
     """Log row ``row`` of all vehicles after a step (the aero loads are written before),
     vehicle i in the block's column c0 + i."""
@@ -505,7 +513,15 @@ def _write_log_row(logs, row, c0, t_s, v, wind):
             logs.wind_ned_mps[row, c, j] = wind[i, j]
 
 
-@nb.njit(cache=True, _nrt=False, nogil=True)
+@nb.njit(**INNER)
+def _held_to_here(vehicles, wind, plant, scratch, logs, inputs, stage):
+    """Nothing: the last use of ``_run_steps``' held records, on its one path out. numba
+    clears every record variable where it dies (a load and a store of the whole record, which
+    LLVM's SROA pass splits field by field), on each path out of the loops: held to here,
+    each is cleared once (``_run_steps``' function passes 3.0 -> 0.7 s of compile)."""
+
+
+@nb.njit(**NO_NRT, nogil=True)
 def _run_steps(n_steps, step0, row0, args):
     """Advance all vehicles of ``args`` (a ``KernelArgs``, read without reference counting:
     ``borrow.field``) up to ``n_steps`` steps (see the module docstring), logging from row
@@ -514,40 +530,50 @@ def _run_steps(n_steps, step0, row0, args):
     finite (steps < n_steps when the turbulence block ran out). Called from Python, for a
     whole batch or, on several threads at once (it runs without the GIL), for contiguous
     groups of vehicles (``Simulator``'s parallel run)."""
-    v, wind, scr, logs = field(args, "vehicles"), field(args, "wind"), field(args, "scratch"), \
-        field(args, "logs")
-    plant = plant_view(field(args, "plant"))
-    x, thr, defl, oot = v.x, v.throttle, v.deflection_rad, v.out_of_table
-    dt, n_sub = plant.dt_s, plant.ground_substeps
-    w_mean, w_diff = plant.throttle_mean_weights, plant.throttle_diff_weights
+    # Every field the loops read is read once, here, from records that are values of this
+    # block only (``vehicles``, ``scratch``, ``view``); the records the loops pass on are held
+    # once each (module docstring, "Compile time": each use of a record variable in a later
+    # block loads it whole from its stack slot, and LLVM's SROA pass splits every such load).
+    vehicles, scratch, view = field(args, "vehicles"), field(args, "scratch"), \
+        plant_view(field(args, "plant"))
+    x, thr, defl, oot = vehicles.x, vehicles.throttle, vehicles.deflection_rad, \
+        vehicles.out_of_table
+    cmd_surf, fault, cmd_thr = vehicles.cmd_surfaces_rad, vehicles.actuator_fault, \
+        vehicles.cmd_throttle
+    dt, n_sub, foot_reach_m = view.dt_s, view.ground_substeps, view.foot_reach_m
+    w_mean, w_diff = view.throttle_mean_weights, view.throttle_diff_weights
+    feet, ground_z = view.ground.foot_position_body_m, view.ground.ground_z_ned_m
+    actuators, engine = view.actuators, view.engine
     n = x.shape[0]
-    cursor, noise = wind.state.cursor, wind.state.noise
-    recording = logs.t_s.shape[0] > 0
-    st = scr.stage
-    fa, ma = st.loads.aero_force, st.loads.aero_moment
-    k1, k2, k3, k4, xs, xn = scr.k1, scr.k2, scr.k3, scr.k4, scr.x_stage, scr.x_new
+    wind_state = field(args, "wind").state
+    cursor, noise = wind_state.cursor, wind_state.noise
+    fa, ma = scratch.stage.loads.aero_force, scratch.stage.loads.aero_moment
+    k1, k2, k3, k4, xs, xn = scratch.k1, scratch.k2, scratch.k3, scratch.k4, scratch.x_stage, \
+        scratch.x_new
     ks = (k1, k2, k3, k4)
-    feet, ground_z = plant.ground.foot_position_body_m, plant.ground.ground_z_ned_m
-    th, td, tv = scr.throttle_mean, scr.throttle_diff, scr.t_s
-    pos0, vel0, wind_now, oot0, near = scr.position0, scr.velocity0, scr.wind, \
-        scr.out_of_table0, scr.near
-    inputs = StageInputs(th, td, defl, v.variation, v.rpm, oot)
-    # every field the loop reads, read once here: each read of a record loads the whole
-    # record, and LLVM's SROA pass (most of this function's compile time) splits every load
-    t0_s, foot_reach_m, actuators, engine = field(args, "t0_s"), plant.foot_reach_m, \
-        plant.actuators, plant.engine
-    c0 = field(args, "log_column0")
-    cmd_surf, fault, cmd_thr = v.cmd_surfaces_rad, v.actuator_fault, v.cmd_throttle
-    log_force, log_moment, log_oot = logs.aero_force_body_N, logs.aero_moment_body_Nm, \
-        logs.out_of_table
+    th, td, tv = scratch.throttle_mean, scratch.throttle_diff, scratch.t_s
+    pos0, vel0, wind_now, oot0, near = scratch.position0, scratch.velocity0, scratch.wind, \
+        scratch.out_of_table0, scratch.near
+    inputs = StageInputs(th, td, defl, vehicles.variation, vehicles.rpm, oot)
+    t0_s, c0 = field(args, "t0_s"), field(args, "log_column0")
+    log_block = field(args, "logs")
+    log_force, log_moment, log_oot = log_block.aero_force_body_N, log_block.aero_moment_body_Nm, \
+        log_block.out_of_table
+    recording = log_block.t_s.shape[0] > 0
+    # the records the loops pass on
+    v, wind, plant, scr, logs = field(args, "vehicles"), field(args, "wind"), \
+        plant_view(field(args, "plant")), field(args, "scratch"), field(args, "logs")
+    st = scr.stage
     worst = 0
     for i in range(n):
         worst = max(worst, cursor[i, 0])
     last_row = noise.shape[2] - 1
     half = 0.5 * dt
-    for s in range(n_steps):
-        if worst >= last_row:  # the next step would read past the pre-drawn normals
-            return s, -1, -1, worst
+    # one path out (``_held_to_here``); s counts the steps done, (bad, col) the first
+    # diverged vehicle's
+    s, bad, col = 0, -1, -1
+    while s < n_steps and worst < last_row:  # else the next step would read past the
+        # pre-drawn turbulence normals
         t_start = t0_s + (step0 + s) * dt
         row = row0 + s if recording else -1
         any_near = False
@@ -570,33 +596,38 @@ def _run_steps(n_steps, step0, row0, args):
                 a = dt if stage == 3 else half
                 for i in range(n):  # rk4_stage (which returns its output: not below here)
                     _stage_row(x, ks[stage - 1], a, i, xs)
-                i, j = _check_rows(xs, near)
-                if i >= 0:
-                    return s, i, j, worst
+                bad, col = _check_rows(xs, near)
+                if bad >= 0:
+                    break
             _stage_rows(x if stage == 0 else xs, wind_now, inputs, plant, st, ks[stage])
             if stage == 0 and recording:
                 for i in range(n):
                     for j in range(3):
                         log_force[row, c0 + i, j] = fa[i, j]
                         log_moment[row, c0 + i, j] = ma[i, j]
+        if bad >= 0:
+            break
         for i in range(n):  # rk4_combine
             _combine_row(x, k1, k2, k3, k4, dt, i, xn)
-        i, j = _check_rows(xn, near)
-        if i >= 0:
-            return s, i, j, worst
+        bad, col = _check_rows(xn, near)
+        if bad >= 0:
+            break
         for i in range(n):
             if not near[i]:
                 _normalize_row(xn, i, np.int64(I_QUAT))
-        i, j = _check_rows(xn, near)
-        if i >= 0:
-            return s, i, j, worst
+        bad, col = _check_rows(xn, near)
+        if bad >= 0:
+            break
         if any_near:
             for i in range(n):
                 if near[i]:
                     oot[i] = oot0[i]
-                    j = _vehicle_step(x, i, wind_now, inputs, plant, scr, logs, row, c0)
-                    if j >= 0:
-                        return s, i, j, worst
+                    col = _vehicle_step(x, i, wind_now, inputs, plant, scr, logs, row, c0)
+                    if col >= 0:
+                        bad = i
+                        break
+            if bad >= 0:
+                break
         for i in range(n):  # (a loop: a slice assignment compiles numba's shape-error text)
             for c in range(STATE_SIZE):
                 x[i, c] = xn[i, c]
@@ -604,7 +635,9 @@ def _run_steps(n_steps, step0, row0, args):
             _write_log_row(logs, row, c0, t_start + dt, v, wind_now)
             for i in range(n):
                 log_oot[row, c0 + i] = oot[i] - oot0[i]
-    return n_steps, -1, -1, worst
+        s += 1
+    _held_to_here(v, wind, plant, scr, logs, inputs, st)
+    return s, bad, col, worst
 
 
 def rows_of(record, a, b):
@@ -654,7 +687,7 @@ class KernelArgs(structref.StructRefProxy):
 structref.define_proxy(KernelArgs, KernelArgsType, list(KERNEL_ARGS))
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def make_kernel_args(t0_s, vehicles, wind, plant, scratch, logs, log_column0):
     """A ``KernelArgs`` of these (``KernelData``'s fields; ``scratch``: ``scratch_for``)."""
     return KernelArgs(t0_s, vehicles, wind, plant, scratch, logs, log_column0)
@@ -670,14 +703,14 @@ def kernel_args_type(t0_s, vehicles, wind, plant, scratch, logs,
                            for name, v in zip(KERNEL_ARGS, values, strict=True)])
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def set_kernel_logs(args, logs):
     """Log rows of later ``_run_steps`` calls go to the block ``logs`` (an empty block
     turns recording off)."""
     args.logs = logs
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def stage_derivative(plant, xs, wind, thr, defl, var):
     """d(state)/dt (M, 13) of the state rows ``xs`` (M, 13) by the step's own stage
     evaluation (``_stage_rows``) with ``plant`` (a ``PlantParams``,

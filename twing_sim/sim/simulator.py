@@ -462,16 +462,17 @@ class Simulator:
             return c
         wp = self.wind.params
         records = self._kernel_records()
-        if self._helper is not None:  # the kernel compiled in a helper: load it from the cache
-            self._helper.wait()
-            self._helper = None
         groups = self._groups()
         held = [make_kernel_args(*self._group_args(records, a, b)) for a, b in groups]
+        self._set_logs = compiled_entry(set_kernel_logs, (held[0], self._no_log))
+        self._held_logs = self._no_log
+        if self._helper is not None:  # the step compiled in a helper (this process compiled
+            # the records' makers meanwhile): load it from the cache
+            self._helper.wait()
+            self._helper = None
         kernel = compiled_entry(_run_steps, (0, 0, 0, held[0]))
         if any(nb.typeof(h) != nb.typeof(held[0]) for h in held[1:]):  # not by construction
             kernel = _run_steps  # typed per call
-        self._set_logs = compiled_entry(set_kernel_logs, (held[0], self._no_log))
-        self._held_logs = self._no_log
         threads = nb.get_num_threads() - 1 if len(held) > 1 else 0
         if threads != self._pool_threads:  # the pool of the calling thread's helpers
             if self._pool is not None:

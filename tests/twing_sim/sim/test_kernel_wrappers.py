@@ -5,6 +5,11 @@ such a call, the process crashes. Every Python function of the project (package,
 benchmarks, tools, examples, scenarios, controllers; not ``aero``, which imports nothing of
 the project) is read for calls of them by name; compiled functions may call them.
 
+And the other way round, the options that keep a fresh install's compile small: every compiled
+function of the project has no C-callable wrapper (``aero.kernel_cache.JIT``), and every
+function the step reaches that no Python code calls has no CPython wrapper
+(``twing_sim.database.borrow.INNER``).
+
 Also read: compiled code of the package must not pass an int literal (``0``, ``I_QUAT``) to a
 compiled function of the package. numba types such an argument as ``Literal[int](0)`` and
 compiles the callee once more per literal value (and once more for a run-time int): the
@@ -21,7 +26,11 @@ from pathlib import Path
 
 from numba.core.registry import CPUDispatcher
 
+import aero
+import controllers
+import scenarios
 import twing_sim
+from tests.twing_sim.sim.test_kernel_nrt import ROOTS, reachable
 
 ROOT = Path(__file__).resolve().parents[3]
 SOURCES = ("twing_sim", "controllers", "scenarios", "tests", "benchmarks", "tools",
@@ -86,6 +95,46 @@ def test_no_python_code_calls_a_function_without_its_wrapper():
             calls += [(str(path.relative_to(ROOT)), line, name)
                       for line, name in python_calls(path.read_text(), names)]
     assert calls == []
+
+
+def project_dispatchers() -> dict:
+    """Every compiled function defined in the project's packages (``aero`` too), by
+    (module, name), but those numba inlines into their callers (never compiled alone)."""
+    found = {}
+    for package in (aero, twing_sim, controllers, scenarios):
+        for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
+            if ".cli" in info.name or ".replay" in info.name:
+                continue
+            module = importlib.import_module(info.name)
+            for obj in vars(module).values():
+                if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == info.name \
+                        and obj.targetoptions.get("inline") != "always":
+                    found[(info.name, obj.py_func.__name__)] = obj
+    return found
+
+
+def test_no_compiled_function_has_the_c_callable_wrapper():
+    found = project_dispatchers()
+    # the walk reaches every layer's kernels (else it proves nothing)
+    for key in [("aero.bem_kernel", "solve_rows"), ("aero.panel", "projected_influence"),
+                ("twing_sim.sim.kernel", "_run_steps"), ("twing_sim.envs.core", "observe_kernel"),
+                ("twing_sim.database.lookup", "_lookup_one"), ("controllers.lqr", "law_kernel")]:
+        assert key in found, key
+    assert sorted(k for k, d in found.items() if not d.targetoptions.get("no_cfunc_wrapper")) \
+        == []
+
+
+def test_step_functions_no_python_code_calls_have_no_cpython_wrapper():
+    found = reachable(ROOTS)
+    names = {name for (_, name), d in found.items() if d.targetoptions.get("inline") != "always"}
+    called = {"_run_steps"}  # Python's entry into the step (through its compiled entry)
+    for folder in SOURCES:
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            called |= {name for _, name in python_calls(path.read_text(), names)}
+    assert {"wind_kernel", "_locate"} <= called  # the scan finds the step's Python callees
+    wrapped = sorted(name for (_, name), d in found.items() if name in names - called
+                     and not d.targetoptions.get("no_cpython_wrapper"))
+    assert wrapped == []
 
 
 def test_the_scan_finds_a_python_call():
