@@ -10,8 +10,8 @@ __all__ = ["JIT", "compile_pending"]
 #: numba options of every compiled function of the project (``@numba.njit(**JIT, ...)``):
 #: cached on disk, and without the C-callable wrapper numba otherwise compiles into each
 #: function for its use as a first-class function value (``cfunc``-style addresses, which
-#: nothing of the project takes): a third of the LLVM IR of a fresh install's first env step
-#: (issue 17 item 1).
+#: nothing of the project takes): a third of the IR numba lowered for a fresh install's first
+#: env step (issue 17 item 1).
 JIT: dict = {"cache": True, "no_cfunc_wrapper": True}
 
 

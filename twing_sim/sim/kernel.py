@@ -69,8 +69,8 @@ stack slots), holds each record it passes on once, and leaves its loops by one p
 record-taking function from one site (the RK4 stages in a loop). Functions only compiled
 code calls have no CPython wrapper and none has numba's C-callable wrapper (``borrow.INNER``
 and ``aero.kernel_cache.JIT``: the wrappers unbox every argument, hundreds of record
-members, and were a third of the LLVM IR of a first env step); and the structrefs built from
-Python are made by cached compiled factories (``make_plant_params``,
+members, and were two thirds of the IR numba lowered for a first env step); and the
+structrefs built from Python are made by cached compiled factories (``make_plant_params``,
 ``lookup.make_lookup_tables``), not by the proxy's constructor, which numba compiles afresh in
 every process.
 """
