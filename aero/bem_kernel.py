@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from aero.kernel_cache import JIT
+from aero.kernel_cache import JIT, JIT_INNER
 from aero.vortex_ring import axial_flux_velocity
 
 _RPM_PER_RADPS = 60.0 / (2.0 * math.pi)
@@ -266,7 +266,7 @@ def _element_residual(phi, phi0, v0, el, polar, disc, settings):
     return Residual(res, w_res, cl, cd, vrs, f)
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT_INNER)
 def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     """Safeguarded secant on the inflow angle phi of element ``el`` over the branch where
     W > 0.
@@ -357,7 +357,7 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
                            converged, slope, f_loss)
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT_INNER)
 def _row_at_reynolds(re, re_tab, table):
     """Interpolate a (n_re, n_alpha) table linearly in log10(Re), clamped."""
     n = re_tab.shape[0]
@@ -377,7 +377,7 @@ def _row_at_reynolds(re, re_tab, table):
     return out
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT_INNER)
 def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out):
     """Solve every element of condition i of ``cond`` at shaft speed omega (rad/s); return
     power, W.
@@ -535,14 +535,14 @@ def interp_scalar(x, xp, fp):
     return out
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT_INNER)
 def _engine_power(rpm, tau, eng):
     """Power available P_idle + tau (P_full - P_idle) of ``eng`` at rpm and throttle tau, W."""
     idle = interp_scalar(rpm, eng.rpm, eng.idle_W)
     return idle + tau * (interp_scalar(rpm, eng.rpm, eng.full_W) - idle)
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT_INNER)
 def _engine_slope(rpm, tau, eng):
     """dP_avail/d(rpm) of the piecewise-linear engine curve, W per rev/min."""
     eng_rpm, eng_full, eng_idle = eng.rpm, eng.full_W, eng.idle_W
@@ -558,7 +558,7 @@ def _engine_slope(rpm, tau, eng):
     return s_idle + tau * (s_full - s_idle)
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT_INNER)
 def _predict_speed(model, tau, lo, hi, eng):
     """Shaft speed where ``model`` (a ``PowerModel``) of the absorbed power meets the engine
     curve ``eng`` at throttle tau.

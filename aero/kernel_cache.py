@@ -5,7 +5,7 @@ a while)."""
 
 from __future__ import annotations
 
-__all__ = ["JIT", "compile_pending"]
+__all__ = ["JIT", "JIT_INNER", "compile_pending"]
 
 #: numba options of every compiled function of the project (``@numba.njit(**JIT, ...)``):
 #: cached on disk, and without the C-callable wrapper numba otherwise compiles into each
@@ -13,6 +13,10 @@ __all__ = ["JIT", "compile_pending"]
 #: nothing of the project takes): a third of the IR numba lowered for a fresh install's first
 #: env step (issue 17 item 1).
 JIT: dict = {"cache": True, "no_cfunc_wrapper": True}
+#: ``JIT`` for functions only compiled code calls: no CPython wrapper either (it unboxes every
+#: argument and boxes the result: every member where they are records; a Python call of one
+#: crashes the process, ``tests/twing_sim/sim/test_kernel_wrappers.py``).
+JIT_INNER: dict = {**JIT, "no_cpython_wrapper": True}
 
 
 def compile_pending(dispatcher) -> bool:

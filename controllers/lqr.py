@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from aero.kernel_cache import JIT
+from aero.kernel_cache import JIT, JIT_INNER
 from controllers.design import Schedule
 from controllers.mixer import Mixer, MixerArrays, mix_kernel
 from twing_sim.sim.simulator import compiled_entry
@@ -27,7 +27,7 @@ from twing_sim.sim.simulator import compiled_entry
 __all__ = ["LawGains", "LawMemory", "LawOutput", "ScheduledLqr", "law_kernel", "path_error"]
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT_INNER)
 def _quat_mul(a0, a1, a2, a3, b0, b1, b2, b3):
     return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
             a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1, a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)

@@ -24,7 +24,7 @@ from numba.core import cgutils, errors
 from numba.core.runtime.nrtdynmod import _meminfo_struct_type
 from numba.extending import intrinsic
 
-from aero.kernel_cache import JIT
+from aero.kernel_cache import JIT, JIT_INNER
 
 __all__ = ["INNER", "NO_NRT", "field"]
 
@@ -35,7 +35,7 @@ NO_NRT: dict = {**JIT, "_nrt": False}
 #: ``NO_NRT`` for functions only compiled code calls: no CPython wrapper either (never called
 #: from Python, ``tests/twing_sim/sim/test_kernel_wrappers.py``; a wrapper unboxes every
 #: argument, hundreds of record members where the function takes records).
-INNER: dict = {**NO_NRT, "no_cpython_wrapper": True}
+INNER: dict = {**JIT_INNER, "_nrt": False}
 
 
 @intrinsic

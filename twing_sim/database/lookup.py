@@ -47,10 +47,11 @@ import numpy as np
 from numba import types as nb_types
 from numba.experimental import structref
 
-from aero.kernel_cache import JIT
+from aero.kernel_cache import JIT, JIT_INNER
 from twing_sim.database.borrow import INNER, NO_NRT, field
 from twing_sim.database.record_box import RecordBox
 from twing_sim.database.simd import WIDTH, weighted_rows8, weighted_rows16
+from twing_sim.database.structrefs import define_proxy
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "RATE_CASES", "AeroLoads", "AeroTables",
            "BodyAirInputs", "LookupInputs", "LookupPoint", "LookupScratch", "LookupTables",
@@ -162,7 +163,7 @@ class LookupTables(structref.StructRefProxy):
 
 LOOKUP_TABLES_FIELDS = ("low", "high", "rows", "deflection_rad", "n_prop",
                         "throttle_mean_weights", "throttle_diff_weights")
-structref.define_proxy(LookupTables, LookupTablesType, list(LOOKUP_TABLES_FIELDS))
+define_proxy(LookupTables, LookupTablesType, list(LOOKUP_TABLES_FIELDS))
 
 
 @nb.njit(**JIT)
@@ -296,7 +297,7 @@ def new_lookup_scratch(n_prop):
 
 
 #: ``new_lookup_scratch`` compiled (for compiled callers).
-lookup_scratch = nb.njit(**JIT)(new_lookup_scratch)
+lookup_scratch = nb.njit(**JIT_INNER)(new_lookup_scratch)
 
 
 @nb.njit(**INNER)
@@ -396,7 +397,7 @@ def _point(inputs, i):
                        inputs.density_ratio[i])
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT_INNER)
 def _lookup_range(tables, inputs, out, start, stop):
     _lookup_rows(table_view(tables), inputs, out, lookup_scratch(tables.n_prop), start, stop)
 

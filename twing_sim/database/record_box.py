@@ -14,6 +14,8 @@ from typing import Any
 from numba import types
 from numba.experimental import structref
 
+from twing_sim.database.structrefs import define_proxy
+
 __all__ = ["RecordBox", "RecordBoxType"]
 
 
@@ -31,4 +33,4 @@ class RecordBox(structref.StructRefProxy):
     value: Any  # the record (read in compiled code)
 
 
-structref.define_proxy(RecordBox, RecordBoxType, ["value"])
+define_proxy(RecordBox, RecordBoxType, ["value"])

@@ -41,7 +41,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from aero.kernel_cache import JIT
+from aero.kernel_cache import JIT, JIT_INNER
 from twing_sim.database.borrow import INNER
 
 __all__ = [
@@ -226,7 +226,7 @@ def throttle_lag_into(throttle, command, dt, params, out):
             out[i, p] = _clip01(c + (throttle[i, p] - c) * decay)
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT_INNER)
 def _interp_held(x, xp, fp, n):
     """np.interp(x, xp[:n], fp[:n]) (held beyond the ends)."""
     if x <= xp[0]:

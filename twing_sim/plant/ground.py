@@ -35,7 +35,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from aero.kernel_cache import JIT
+from aero.kernel_cache import JIT, JIT_INNER
 from twing_sim.database.borrow import INNER, NO_NRT
 from twing_sim.plant.quaternion import rotation_entries
 
@@ -142,7 +142,7 @@ class GroundParams:
                    float(ground_z_ned_m), float(slip_speed_mps))
 
 
-@numba.njit(**JIT)
+@numba.njit(**JIT_INNER)
 def rotation_body_to_ned(q: np.ndarray, r: np.ndarray) -> None:
     """Rotation matrix R (3, 3) of a scalar-first quaternion (normalised here): v_ned = R v_b."""
     _rotation(q[0], q[1], q[2], q[3], r)

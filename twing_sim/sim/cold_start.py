@@ -14,7 +14,10 @@ through the Python API, trim, the env's kernels); the first step waits for the c
 loads the kernel from the cache (issue 17 item 1: the step's tree is about half of a first
 step's compile). Where the child fails or predicted another signature the process compiles
 the kernel itself, as it would without a helper. ``TWING_SIM_COMPILE_HELPER=0`` turns it off;
-it is off on one CPU.
+it is off on one CPU. ``spawn_helper`` starts the child before the signature is known (it
+imports numba and the kernel's module, ~1 s, while the process builds what gives the
+signature); the child leaves without the interpreter's teardown once numba has saved the
+kernel (freeing the compiled modules took ~1 s of the first step's wait).
 """
 
 from __future__ import annotations
@@ -29,19 +32,27 @@ import weakref
 from aero.kernel_cache import compile_pending
 
 __all__ = ["COLD_COMPILE_S", "HELPER_ENV", "CompileHelper", "compile_ahead", "compile_notice",
-           "compile_pending"]
+           "compile_pending", "spawn_helper"]
 
-#: Seconds of the plant kernels' first compilation on a 2-core AMD EPYC (the first env step's
-#: ~21 s wall with the compile helper, 2026-12-21: ``benchmarks/bench_cold_start.py``).
-COLD_COMPILE_S = 20
+#: Seconds of the plant kernels' first compilation on a 2-core AMD EPYC (the first env,
+#: vector env and scenario steps' 12-15 s with the compile helper, medians, 2026-12-21:
+#: ``benchmarks/bench_cold_start.py``).
+COLD_COMPILE_S = 15
 #: Environment variable: "0" compiles in the calling process only (no helper process).
 HELPER_ENV = "TWING_SIM_COMPILE_HELPER"
 
-# The child: compile one dispatcher for one signature (numba types, pickled as numba's own
-# cache index pickles them) and exit; nothing else is imported or run.
-_CHILD = ("import importlib, pickle, sys\n"
-          "module, name, signature = pickle.load(sys.stdin.buffer)\n"
-          "getattr(importlib.import_module(module), name).compile(signature)\n")
+# The child: import the kernel's module (argv[1]) while the parent works out the signature,
+# then compile one of its dispatchers for one signature (its name and numba types, pickled as
+# numba's own cache index pickles types, on stdin; nothing: exit) and leave at once (numba has
+# written the cache files; the teardown would only free the compiled modules).
+_CHILD = ("import importlib, os, pickle, sys\n"
+          "module = importlib.import_module(sys.argv[1])\n"
+          "job = sys.stdin.buffer.read()\n"
+          "if job:\n"
+          "    name, signature = pickle.loads(job)\n"
+          "    getattr(module, name).compile(signature)\n"
+          "sys.stderr.flush()\n"
+          "os._exit(0)\n")
 
 
 def compile_notice(dispatcher, what: str = "the plant kernels",
@@ -58,13 +69,41 @@ def compile_notice(dispatcher, what: str = "the plant kernels",
 
 class CompileHelper:
     """A child process compiling one dispatcher for one signature into numba's disk cache
-    (``compile_ahead``). ``wait()`` before the first call: the call then loads what the
-    child compiled. The child is terminated if this process exits first (numba writes its
-    cache files atomically: nothing half-written stays)."""
+    (``spawn_helper``, then ``compile``; or ``compile_ahead``). ``wait()`` before the first
+    call: the call then loads what the child compiled. The child is terminated if this
+    process exits first (numba writes its cache files atomically: nothing half-written
+    stays); a child given no job exits when this process ends or ``cancel``s it."""
 
-    def __init__(self, process: subprocess.Popen, log) -> None:
-        self.process, self._log = process, log
+    def __init__(self, process: subprocess.Popen, log, module: str) -> None:
+        self.process, self._log, self.module = process, log, module
+        self.job: bytes | None = None
         self._finalizer = weakref.finalize(self, _terminate, process, log)  # also at exit
+
+    def compile(self, name: str, signature: tuple) -> bool:
+        """Hand the child its job: compile ``name`` of its module for ``signature``.
+        False where the signature cannot be pickled (numba could not cache the kernel
+        either) or the child is gone: the caller compiles the kernel itself."""
+        try:
+            job = pickle.dumps((name, tuple(signature)))
+        except Exception:
+            self.cancel()
+            return False
+        self.job = job
+        return self._send(job)
+
+    def cancel(self) -> None:
+        """No job after all: the child exits."""
+        self._send(b"")
+
+    def _send(self, job: bytes) -> bool:
+        pipe = self.process.stdin
+        try:  # the child reads until the end of its input, then compiles or leaves
+            if pipe is not None and not pipe.closed:
+                pipe.write(job)
+                pipe.close()
+            return True
+        except OSError:  # the child died at start
+            return False
 
     def wait(self, timeout_s: float = 900.0) -> bool:
         """Block until the child is done (at most ``timeout_s``, then it is terminated);
@@ -84,11 +123,13 @@ def _terminate(process: subprocess.Popen, log) -> None:
     log.close()
 
 
-# The helpers this process started, by their payload: a second simulator of the same types
+# The helpers this process started, by their job: a second simulator of the same types
 # (a trim model's, built while the first one's helper runs) joins the running helper
-# instead of starting another compile of the same kernel. Process-wide like numba's own
-# table of compiled kernels, which it stands in for until the child is done.
-_STARTED: dict[bytes, CompileHelper] = {}
+# instead of starting another compile of the same kernel; and the children spawned without a
+# job yet, by module. Process-wide like numba's own table of compiled kernels, which they
+# stand in for until the child is done.
+_STARTED: dict[tuple[str, bytes], CompileHelper] = {}
+_SPARE: dict[str, CompileHelper] = {}
 
 
 def _helpers_allowed() -> bool:
@@ -101,37 +142,67 @@ def _helpers_allowed() -> bool:
     return cpus >= 2
 
 
-def compile_ahead(dispatcher, signature: tuple) -> CompileHelper | None:
-    """Start compiling ``dispatcher`` (a module-level compiled function cached on disk,
-    ``numba.njit(**aero.kernel_cache.JIT)``) for ``signature`` (a tuple of numba types, what
-    ``numba.typeof`` gives the arguments it will be called with) in a child process, into
-    numba's on-disk cache.
-
-    Returns the ``CompileHelper``, or None where there is nothing to gain: the kernel is
-    compiled in this process or cached on disk (``compile_pending``), helpers are off
-    (``TWING_SIM_COMPILE_HELPER=0``) or the process has one CPU."""
+def spawn_helper(dispatcher) -> CompileHelper | None:
+    """Start a compile helper for ``dispatcher`` before its signature is known: the child
+    imports numba and the dispatcher's module meanwhile (~1 s), and ``compile_ahead`` hands
+    it the signature. None where ``compile_ahead`` would start none (nothing pending,
+    helpers off, one CPU) or a helper of the module is compiling (a simulator built
+    meanwhile most likely joins it: ``compile_ahead`` starts a child if not); a spare child
+    already started is returned again."""
     if not (compile_pending(dispatcher) and _helpers_allowed()):
         return None
-    func = dispatcher.py_func
-    try:
-        payload = pickle.dumps((func.__module__, func.__name__, tuple(signature)))
-    except Exception:  # a type numba cannot pickle: it cannot cache the kernel either
+    module = dispatcher.py_func.__module__
+    spare = _SPARE.get(module)
+    if spare is not None and spare.process.poll() is None:
+        return spare
+    if any(key[0] == module and h.process.poll() is None for key, h in _STARTED.items()):
         return None
-    if payload in _STARTED:
-        return _STARTED[payload]
+    helper = _spawn(module)
+    if helper is not None:
+        _SPARE[module] = helper
+    return helper
+
+
+def _spawn(module: str) -> CompileHelper | None:
+    """A child importing ``module``, waiting for its job; None where none starts."""
     env = dict(os.environ)  # the same numba settings and cache; this process's import path
     env["PYTHONPATH"] = os.pathsep.join(p or os.getcwd() for p in sys.path)
     log = tempfile.TemporaryFile()
     try:
-        process = subprocess.Popen([sys.executable, "-c", _CHILD], stdin=subprocess.PIPE,
-                                   stdout=subprocess.DEVNULL, stderr=log, env=env)
+        return CompileHelper(subprocess.Popen([sys.executable, "-c", _CHILD, module],
+                                              stdin=subprocess.PIPE,
+                                              stdout=subprocess.DEVNULL, stderr=log, env=env),
+                             log, module)
     except OSError:  # no process to start: compile here
         log.close()
         return None
-    try:  # the child reads the signature first thing, so this does not block for long
-        process.stdin.write(payload)  # pyright: ignore[reportOptionalMemberAccess]
-        process.stdin.close()  # pyright: ignore[reportOptionalMemberAccess]
-    except OSError:  # the child died at start: this process compiles the kernel itself
-        pass
-    helper = _STARTED[payload] = CompileHelper(process, log)
+
+
+def compile_ahead(dispatcher, signature: tuple) -> CompileHelper | None:
+    """Start compiling ``dispatcher`` (a module-level compiled function cached on disk,
+    ``numba.njit(**aero.kernel_cache.JIT)``) for ``signature`` (a tuple of numba types, what
+    ``numba.typeof`` gives the arguments it will be called with) in a child process, into
+    numba's on-disk cache: the child ``spawn_helper`` started for its module, or a new one.
+
+    Returns the ``CompileHelper``, or None where there is nothing to gain: the kernel is
+    compiled in this process or cached on disk (``compile_pending``), helpers are off
+    (``TWING_SIM_COMPILE_HELPER=0``) or the process has one CPU."""
+    func = dispatcher.py_func
+    if not (compile_pending(dispatcher) and _helpers_allowed()):
+        spare = _SPARE.pop(func.__module__, None)
+        if spare is not None:
+            spare.cancel()
+        return None
+    try:
+        key = (func.__module__, pickle.dumps((func.__name__, tuple(signature))))
+    except Exception:  # a type numba cannot pickle: it cannot cache the kernel either
+        return None
+    if key in _STARTED:
+        return _STARTED[key]
+    helper = _SPARE.pop(func.__module__, None)
+    if helper is None or helper.process.poll() is not None:
+        helper = _spawn(func.__module__)
+    if helper is None or not helper.compile(func.__name__, signature):
+        return None  # this process compiles the kernel itself
+    _STARTED[key] = helper
     return helper

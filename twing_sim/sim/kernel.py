@@ -85,7 +85,7 @@ import numpy as np
 from numba import types
 from numba.experimental import structref
 
-from aero.kernel_cache import JIT
+from aero.kernel_cache import JIT, JIT_INNER
 from twing_sim.database.borrow import INNER, NO_NRT, field
 from twing_sim.database.lookup import (
     AeroLoads,
@@ -101,6 +101,7 @@ from twing_sim.database.lookup import (
     table_view,
     throttle_mix_row,
 )
+from twing_sim.database.structrefs import define_proxy
 from twing_sim.plant.actuators import ActuatorKernel, actuator_into
 from twing_sim.plant.atmosphere import geopotential_altitude_point, isa_point
 from twing_sim.plant.engine import EngineKernel, rotor_momentum_row, throttle_lag_into
@@ -157,7 +158,7 @@ class PlantParams(structref.StructRefProxy):
 PLANT_PARAMS_FIELDS = ("rigid_body", "engine", "actuators", "ground", "tables",
                        "density_inv_m3pkg", "origin_altitude_m", "dt_s", "ground_substeps",
                        "foot_reach_m")
-structref.define_proxy(PlantParams, PlantParamsType, list(PLANT_PARAMS_FIELDS))
+define_proxy(PlantParams, PlantParamsType, list(PLANT_PARAMS_FIELDS))
 
 
 @nb.njit(**JIT)
@@ -471,7 +472,7 @@ def new_scratch(n, n_prop, n_feet, stage):
 
 
 #: ``new_stage_scratch`` compiled (for compiled callers: ``stage_derivative``).
-make_stage_scratch = nb.njit(**JIT)(new_stage_scratch)
+make_stage_scratch = nb.njit(**JIT_INNER)(new_stage_scratch)
 
 
 def scratch_for(n, n_prop, n_feet) -> Scratch:
@@ -684,7 +685,7 @@ class KernelArgs(structref.StructRefProxy):
     run with ``_run_steps``."""
 
 
-structref.define_proxy(KernelArgs, KernelArgsType, list(KERNEL_ARGS))
+define_proxy(KernelArgs, KernelArgsType, list(KERNEL_ARGS))
 
 
 @nb.njit(**JIT)

@@ -76,7 +76,7 @@ from twing_sim.plant.random_streams import vehicle_seed_sequences
 from twing_sim.plant.rigid_body import I_QUAT, STATE_SIZE, RigidBodyParams, normalize_quaternions
 from twing_sim.plant.sensors import SensorParams, SensorReadings, Sensors
 from twing_sim.plant.wind import Wind, WindParams
-from twing_sim.sim.cold_start import compile_ahead, compile_notice, compile_pending
+from twing_sim.sim.cold_start import compile_ahead, compile_notice, compile_pending, spawn_helper
 from twing_sim.sim.kernel import (
     PLANT_PARAMS_FIELDS,
     QUANTITIES,
@@ -175,7 +175,8 @@ class Simulator:
         self.single = batch is None
         self.n = 1 if batch is None else int(batch)
         self.parallel = self.n >= PARALLEL_MIN_BATCH if parallel is None else bool(parallel)
-        compile_notice(_run_steps)
+        if compile_notice(_run_steps) and compile_helper:  # the helper imports meanwhile
+            spawn_helper(_run_steps)
         self.dt, self.record = float(dt), bool(record)
         self.origin_altitude_m = float(origin_altitude_m)
         self.rigid_body = RigidBodyParams.from_vehicle(vehicle)

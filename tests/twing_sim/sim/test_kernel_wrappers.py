@@ -1,14 +1,14 @@
 """Functions compiled without a CPython wrapper (numba's ``no_cpython_wrapper``: the step's
 inner functions, whose wrappers would unbox hundreds of record members, compile time of a
 fresh install, issue 17 item 1) must never be called from Python: numba raises no error for
-such a call, the process crashes. Every Python function of the project (package, tests,
-benchmarks, tools, examples, scenarios, controllers; not ``aero``, which imports nothing of
-the project) is read for calls of them by name; compiled functions may call them.
+such a call, the process crashes. Every Python function of the project (aero, package, tests,
+benchmarks, tools, examples, scenarios, controllers) is read for calls of them by name;
+compiled functions may call them.
 
 And the other way round, the options that keep a fresh install's compile small: every compiled
 function of the project has no C-callable wrapper (``aero.kernel_cache.JIT``), and every
-function the step reaches that no Python code calls has no CPython wrapper
-(``twing_sim.database.borrow.INNER``).
+compiled function no Python code names (calls, or hands on as a value) has no CPython wrapper
+(``aero.kernel_cache.JIT_INNER``, ``twing_sim.database.borrow.INNER``).
 
 Also read: compiled code of the package must not pass an int literal (``0``, ``I_QUAT``) to a
 compiled function of the package. numba types such an argument as ``Literal[int](0)`` and
@@ -33,22 +33,24 @@ import twing_sim
 from tests.twing_sim.sim.test_kernel_nrt import ROOTS, reachable
 
 ROOT = Path(__file__).resolve().parents[3]
-SOURCES = ("twing_sim", "controllers", "scenarios", "tests", "benchmarks", "tools",
+SOURCES = ("aero", "twing_sim", "controllers", "scenarios", "tests", "benchmarks", "tools",
            "examples")
 JIT_DECORATORS = {"njit", "jit", "generated_jit", "overload", "overload_method",
                   "register_jitable", "intrinsic"}
 
 
-def kernel_modules() -> list:
-    """The package's modules that may hold compiled functions (not the front ends)."""
-    return [importlib.import_module(info.name)
-            for info in pkgutil.walk_packages(twing_sim.__path__, "twing_sim.")
+def kernel_modules(packages=(twing_sim,)) -> list:
+    """The modules of ``packages`` that may hold compiled functions (not the front ends)."""
+    return [importlib.import_module(info.name) for package in packages
+            for info in pkgutil.walk_packages(package.__path__, package.__name__ + ".")
             if ".cli" not in info.name and ".replay" not in info.name]
 
 
 def unwrapped_dispatchers() -> set[str]:
-    """Names of the package's dispatchers compiled without a CPython wrapper."""
-    return {obj.py_func.__name__ for module in kernel_modules() for obj in vars(module).values()
+    """Names (as their modules bind them) of the project's dispatchers compiled without a
+    CPython wrapper."""
+    return {name for module in kernel_modules((aero, twing_sim, controllers, scenarios))
+            for name, obj in vars(module).items()
             if isinstance(obj, CPUDispatcher) and obj.targetoptions.get("no_cpython_wrapper")}
 
 
@@ -83,6 +85,28 @@ def calls_of(source: str, names: set[str]) -> list[tuple[ast.Call, str, bool]]:
 def python_calls(source: str, names: set[str]) -> list[tuple[int, str]]:
     """(line, name) of every call of one of ``names`` outside compiled functions."""
     return [(c.lineno, name) for c, name, jitted in calls_of(source, names) if not jitted]
+
+
+def python_names(source: str, names: set[str]) -> set[str]:
+    """Those of ``names`` that code outside compiled functions reads (calls, or takes as a
+    value: a kernel chosen at run time, ``compiled_entry(kernel, ...)``), directly or as
+    ``module.name``."""
+    found = set()
+
+    def visit(node, jitted):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            jitted = _is_jitted(node)
+        if not jitted:
+            if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Load) \
+                    and node.id in names:
+                found.add(node.id)
+            elif isinstance(node, ast.Attribute) and node.attr in names:
+                found.add(node.attr)
+        for child in ast.iter_child_nodes(node):
+            visit(child, jitted)
+
+    visit(ast.parse(source), False)
+    return found
 
 
 def test_no_python_code_calls_a_function_without_its_wrapper():
@@ -135,6 +159,43 @@ def test_step_functions_no_python_code_calls_have_no_cpython_wrapper():
     wrapped = sorted(name for (_, name), d in found.items() if name in names - called
                      and not d.targetoptions.get("no_cpython_wrapper"))
     assert wrapped == []
+
+
+def test_compiled_functions_no_python_code_names_have_no_cpython_wrapper():
+    """Each module's compiled functions (as the module binds them: ``make_stage_scratch``,
+    the compiled twin of a Python function, by its own name) that no Python code of the
+    project reads: no CPython wrapper (``JIT_INNER``), which would unbox every argument and box
+    the result for calls that never come."""
+    found = {}
+    for module in kernel_modules((aero, twing_sim, controllers, scenarios)):
+        for name, obj in vars(module).items():
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == module.__name__ \
+                    and obj.targetoptions.get("inline") != "always":
+                found[(module.__name__, name)] = obj
+    names = {name for _, name in found}
+    read = set()
+    for folder in SOURCES:
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            read |= python_names(path.read_text(), names)
+    # the scan sees a kernel handed on as a value, and the walk reaches every layer
+    assert {"solve_batch", "law_kernel", "observe_kernel"} <= read
+    assert {("aero.bem_kernel", "_solve_condition"), ("twing_sim.sim.kernel",
+            "make_stage_scratch"), ("twing_sim.database.lookup", "lookup_scratch")} <= set(found)
+    wrapped = sorted(key for key, d in found.items() if key[1] not in read
+                     and not d.targetoptions.get("no_cpython_wrapper"))
+    assert wrapped == []
+
+
+def test_the_scan_finds_what_python_code_names():
+    source = ("import numba\n"
+              "@numba.njit\n"
+              "def inner(x):\n"
+              "    return hidden(x)\n"
+              "def pick(fast):\n"
+              "    return kernel.chosen if fast else entry(other, 1)\n"
+              "twin = numba.njit(plain)\n")
+    assert python_names(source, {"hidden", "chosen", "other", "plain", "twin"}) \
+        == {"chosen", "other", "plain"}
 
 
 def test_the_scan_finds_a_python_call():
