@@ -6,8 +6,10 @@ body (allocate, store each field) it compiles a CPython wrapper (unboxing every 
 every member of the nested records a ``KernelArgs`` or ``PlantParams`` holds) and a
 C-callable one, though only compiled code calls it (the project's ``make_*`` functions, cached
 on disk; a Python ``cls(...)`` goes through numba's own compiled ``__new__``, which has its
-wrapper). Here it has neither: ~0.5 s less of a fresh install's first step (issue 17 item 1).
-The structref is the same: the same type, fields, boxing and field stores.
+wrapper). Here it has neither (issue 17 item 1: the three constructors of a first env step,
+``LookupTables``, ``PlantParams`` and ``KernelArgs``, lowered ~1,450 of its process's 29,100
+lines of IR in wrappers). The structref is the same: the same type, fields, boxing and field
+stores.
 """
 
 from __future__ import annotations

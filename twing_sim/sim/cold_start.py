@@ -76,7 +76,6 @@ class CompileHelper:
 
     def __init__(self, process: subprocess.Popen, log, module: str) -> None:
         self.process, self._log, self.module = process, log, module
-        self.job: bytes | None = None
         self._finalizer = weakref.finalize(self, _terminate, process, log)  # also at exit
 
     def compile(self, name: str, signature: tuple) -> bool:
@@ -88,7 +87,6 @@ class CompileHelper:
         except Exception:
             self.cancel()
             return False
-        self.job = job
         return self._send(job)
 
     def cancel(self) -> None:
@@ -96,11 +94,14 @@ class CompileHelper:
         self._send(b"")
 
     def _send(self, job: bytes) -> bool:
+        """Write ``job`` and close the child's input (it reads to the end, then compiles or
+        leaves); False where it had its job already or is gone."""
         pipe = self.process.stdin
-        try:  # the child reads until the end of its input, then compiles or leaves
-            if pipe is not None and not pipe.closed:
-                pipe.write(job)
-                pipe.close()
+        if pipe is None or pipe.closed:
+            return False
+        try:
+            pipe.write(job)
+            pipe.close()
             return True
         except OSError:  # the child died at start
             return False

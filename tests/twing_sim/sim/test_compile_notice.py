@@ -99,11 +99,12 @@ def test_the_helper_compiles_what_the_process_then_loads(tmp_path):
 
 
 SPARE_CHILD = """
-import json
+import json, numba
 from twing_sim.sim.cold_start import compile_pending, spawn_helper
 import tiny_kernel as m
 spare = spawn_helper(m.twice)
 spare.cancel()  # no job after all: the child leaves, compiling nothing
+late = spare.compile("twice", (numba.float64,))  # its input is closed: refused
 ok = spare.wait(120.0)
 gone = spare.process.returncode
 again = spawn_helper(m.twice)  # the first one is gone: a new child
@@ -111,7 +112,7 @@ replaced = again is not spare
 again.cancel()
 again.wait(120.0)
 print(json.dumps({"ok": ok, "code": gone, "pending": compile_pending(m.twice),
-                  "replaced": replaced}))
+                  "replaced": replaced, "late": late}))
 """
 
 
@@ -121,6 +122,7 @@ def test_a_helper_given_no_job_leaves_without_compiling(tmp_path):
     doc = _run_with_helpers(tmp_path, SPARE_CHILD)
     assert doc["ok"] and doc["code"] == 0
     assert doc["pending"]  # nothing in the cache: the child compiled nothing
+    assert doc["late"] is False
     assert doc["replaced"]
 
 
