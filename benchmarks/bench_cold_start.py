@@ -28,7 +28,9 @@ and LLVM's function passes, module passes, machine code and IR parsing (each pas
 exclusive of the compiles nested in it; numba's internals, measured where they exist).
 The simulator compiles its step kernel in a helper process (``twing_sim.sim.cold_start.
 compile_ahead``) while the path goes on: the compile counts, IR lines and time split are the
-path's own process's, "helper" is the helpers' CPU seconds; ``--helper off`` runs without
+path's own process's, "helper" is the helpers' CPU seconds, and a cold run says when the
+helper's child started and how long the first step waited for it (> 0: the helper is the
+critical path; 0: the path's own process is); ``--helper off`` runs without
 it, ``--helper both`` each path with and without it, alternately (``PATH-nohelper``).
 Target (issue 17): cold <= 15 s to each first step.
 
@@ -113,6 +115,27 @@ try:
     _timed(_codegen.ll, "parse_assembly", "llvm_parse_ir")
 except (ImportError, AttributeError, NameError):  # numba's internals moved: no split
     _split = None
+# the compile helper as this process sees it: when its child started (s from the start) and
+# how long the first step waited for it (the helper is the critical path where that is > 0)
+_helper = {"spawned_s": None, "wait_s": 0.0}
+try:
+    from twing_sim.sim import cold_start as _cold_start
+    _spawn_child = _cold_start._spawn
+    def _spawned(module):
+        if _helper["spawned_s"] is None:
+            _helper["spawned_s"] = round(time.perf_counter() - t0, 3)
+        return _spawn_child(module)
+    _cold_start._spawn = _spawned
+    _wait_child = _cold_start.CompileHelper.wait
+    def _waited(self, *args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return _wait_child(self, *args, **kwargs)
+        finally:
+            _helper["wait_s"] += time.perf_counter() - start
+    _cold_start.CompileHelper.wait = _waited
+except (ImportError, AttributeError):  # no helper module (another checkout): no figures
+    _helper = None
 """
 _CHILD_TAIL = """
 def _compile_figures(buffer, project=("twing_sim", "controllers", "scenarios")):
@@ -151,8 +174,10 @@ def _time_split(split):
     return out
 ru = resource.getrusage(resource.RUSAGE_SELF)
 rc = resource.getrusage(resource.RUSAGE_CHILDREN)  # the compile helpers, waited for
+if _helper is not None:
+    _helper["wait_s"] = round(_helper["wait_s"], 3)
 print(json.dumps({"phases": phases, "cpu_s": round(ru.ru_utime + ru.ru_stime, 3),
-                  "helper_cpu_s": round(rc.ru_utime + rc.ru_stime, 3),
+                  "helper_cpu_s": round(rc.ru_utime + rc.ru_stime, 3), "helper": _helper,
                   "ir_lines": _ir["lines"], "split": _time_split(_split),
                   **_compile_figures(_compiles.buffer)}))
 """
@@ -272,6 +297,13 @@ def main(argv=None) -> int:
                 d["compile_s"] for d in docs), 2)
             lines = [d["ir_lines"] for d in docs if d["ir_lines"] is not None]
             figures[f"{path}_{kind}_llvm_ir_lines"] = statistics.median(lines) if lines else None
+            helpers = [d["helper"] for d in docs if d.get("helper")]
+            if kind == "cold" and helpers:  # when the child started, the first step's wait
+                spawned = [h["spawned_s"] for h in helpers if h["spawned_s"] is not None]
+                figures[f"{path}_cold_helper_spawned_s"] = round(statistics.median(
+                    spawned), 2) if spawned else None
+                figures[f"{path}_cold_helper_wait_s"] = round(statistics.median(
+                    h["wait_s"] for h in helpers), 2)
             splits = [d["split"] for d in docs if d.get("split")]
             if kind == "cold" and splits:
                 for key in splits[0]:
@@ -293,6 +325,10 @@ def main(argv=None) -> int:
         if doc["repeats"]:
             print(f"  {'':<25}compiled again ({doc['repeat_s']:.1f} s): "
                   f"{', '.join(sorted(set(doc['repeats'])))}")
+        helper = doc.get("helper")
+        if kind == "cold" and helper and helper["spawned_s"] is not None:
+            print(f"  {'':<25}helper: its child started at {helper['spawned_s']:.1f} s, the "
+                  f"first step waited {helper['wait_s']:.1f} s for it")
         if kind == "cold" and doc.get("split"):
             print(f"  {'':<25}compile time split (s): " + ", ".join(
                 f"{k} {v:.1f}" for k, v in doc["split"].items()))
