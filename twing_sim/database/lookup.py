@@ -88,8 +88,6 @@ class AeroLoads(NamedTuple):
     out_of_table: np.ndarray  # (N,) int64: counter, +1 per call with any axis clamped
 
 
-
-
 @nb.njit(**INNER)
 def _flight_condition_one(u, v, w):
     s = -1.0 if u < 0.0 else 1.0

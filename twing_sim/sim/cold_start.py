@@ -74,8 +74,8 @@ class CompileHelper:
     process exits first (numba writes its cache files atomically: nothing half-written
     stays); a child given no job exits when this process ends or ``cancel``s it."""
 
-    def __init__(self, process: subprocess.Popen, log, module: str) -> None:
-        self.process, self._log, self.module = process, log, module
+    def __init__(self, process: subprocess.Popen, log) -> None:
+        self.process, self._log = process, log
         self._finalizer = weakref.finalize(self, _terminate, process, log)  # also at exit
 
     def compile(self, name: str, signature: tuple) -> bool:
@@ -173,7 +173,7 @@ def _spawn(module: str) -> CompileHelper | None:
         return CompileHelper(subprocess.Popen([sys.executable, "-c", _CHILD, module],
                                               stdin=subprocess.PIPE,
                                               stdout=subprocess.DEVNULL, stderr=log, env=env),
-                             log, module)
+                             log)
     except OSError:  # no process to start: compile here
         log.close()
         return None

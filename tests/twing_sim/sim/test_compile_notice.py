@@ -137,8 +137,8 @@ class _FakeChild:
 
 
 class _FakeHelper:
-    def __init__(self, module):
-        self.module, self.process = module, _FakeChild()
+    def __init__(self):
+        self.process = _FakeChild()
 
     def compile(self, name, signature):
         self.process.jobs.append((name, signature))
@@ -158,7 +158,7 @@ def fake_helpers(monkeypatch):
 
     def spawn(module):
         spawned.append(module)
-        return _FakeHelper(module)
+        return _FakeHelper()
 
     monkeypatch.setattr(cold_start, "_STARTED", {})
     monkeypatch.setattr(cold_start, "_SPARE", {})

@@ -123,18 +123,14 @@ def test_no_python_code_calls_a_function_without_its_wrapper():
 
 def project_dispatchers() -> dict:
     """Every compiled function defined in the project's packages (``aero`` too), by
-    (module, name), but those numba inlines into their callers (never compiled alone)."""
-    found = {}
-    for package in (aero, twing_sim, controllers, scenarios):
-        for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
-            if ".cli" in info.name or ".replay" in info.name:
-                continue
-            module = importlib.import_module(info.name)
-            for obj in vars(module).values():
-                if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == info.name \
-                        and obj.targetoptions.get("inline") != "always":
-                    found[(info.name, obj.py_func.__name__)] = obj
-    return found
+    (module, the name the module binds it to: ``make_stage_scratch``, the compiled twin of a
+    Python function, by its own name), but those numba inlines into their callers (never
+    compiled alone)."""
+    return {(module.__name__, name): obj
+            for module in kernel_modules((aero, twing_sim, controllers, scenarios))
+            for name, obj in vars(module).items()
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == module.__name__
+            and obj.targetoptions.get("inline") != "always"}
 
 
 def test_no_compiled_function_has_the_c_callable_wrapper():
@@ -162,16 +158,10 @@ def test_step_functions_no_python_code_calls_have_no_cpython_wrapper():
 
 
 def test_compiled_functions_no_python_code_names_have_no_cpython_wrapper():
-    """Each module's compiled functions (as the module binds them: ``make_stage_scratch``,
-    the compiled twin of a Python function, by its own name) that no Python code of the
+    """The project's compiled functions (``project_dispatchers``) that no Python code of the
     project reads: no CPython wrapper (``JIT_INNER``), which would unbox every argument and box
     the result for calls that never come."""
-    found = {}
-    for module in kernel_modules((aero, twing_sim, controllers, scenarios)):
-        for name, obj in vars(module).items():
-            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == module.__name__ \
-                    and obj.targetoptions.get("inline") != "always":
-                found[(module.__name__, name)] = obj
+    found = project_dispatchers()
     names = {name for _, name in found}
     read = set()
     for folder in SOURCES:
