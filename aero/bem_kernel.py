@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from aero.kernel_cache import JIT, JIT_INNER
+from aero.kernel_cache import JIT, JIT_INNER, JIT_INNER_NO_NRT
 from aero.vortex_ring import axial_flux_velocity
 
 _RPM_PER_RADPS = 60.0 / (2.0 * math.pi)
@@ -266,7 +266,7 @@ def _element_residual(phi, phi0, v0, el, polar, disc, settings):
     return Residual(res, w_res, cl, cd, vrs, f)
 
 
-@nb.njit(**JIT_INNER)
+@nb.njit(**JIT_INNER_NO_NRT)
 def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     """Safeguarded secant on the inflow angle phi of element ``el`` over the branch where
     W > 0.
@@ -357,16 +357,16 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
                            converged, slope, f_loss)
 
 
-@nb.njit(**JIT_INNER)
-def _row_at_reynolds(re, re_tab, table):
-    """Interpolate a (n_re, n_alpha) table linearly in log10(Re), clamped."""
+@nb.njit(**JIT_INNER_NO_NRT)
+def _row_at_reynolds(re, re_tab, table, out):
+    """Interpolate a (n_re, n_alpha) table linearly in log10(Re), clamped, into ``out``
+    (n_alpha,)."""
     n = re_tab.shape[0]
-    out = np.empty(table.shape[1])
     if n == 1 or re <= re_tab[0] or re >= re_tab[n - 1]:
         row = 0 if n == 1 or re <= re_tab[0] else n - 1
         for k in range(table.shape[1]):  # a loop, not out[:] = ...: no error-message compile
             out[k] = table[row, k]
-        return out
+        return
     j = 0
     while re_tab[j + 1] < re:
         j += 1
@@ -374,15 +374,17 @@ def _row_at_reynolds(re, re_tab, table):
                                                    - math.log10(re_tab[j]))
     for k in range(table.shape[1]):
         out[k] = (1.0 - w) * table[j, k] + w * table[j + 1, k]
-    return out
 
 
-@nb.njit(**JIT_INNER)
-def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out):
+@nb.njit(**JIT_INNER_NO_NRT)
+def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out, polar):
     """Solve every element of condition i of ``cond`` at shaft speed omega (rad/s); return
     power, W.
 
-    Section data at the 75 %-radius Reynolds number, as in the paper (Sec. II). Writes the
+    Section data at the 75 %-radius Reynolds number, as in the paper (Sec. II), written into
+    ``polar`` (a ``Polar`` whose rows are the caller's buffers: compiled without reference
+    counting, this loop allocates nothing and passes its records to every element's solve
+    without an atomic increment and decrement of their arrays). Writes the
     condition's totals (force, moment about the CG, thrust, torque), the disc-averaged
     induced velocities, and (if ``out.store``) the element loads into ``out``. Each
     element's inflow angle is kept in ``out.phi``; with ``warm`` it seeds the next solve
@@ -411,8 +413,8 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out):
     va_c = cx * e1[0] + cy * e1[1] + cz * e1[2]
     w75 = math.sqrt(va_c * va_c + (omega * r[i75]) ** 2)
     re75 = max(rho[i] * w75 * chord[i75] / settings.mu_pas, 1.0)
-    polar = Polar(_row_at_reynolds(re75, sec.re, sec.cl), _row_at_reynolds(re75, sec.re, sec.cd),
-                  sec.alpha0_rad, sec.dalpha_rad)
+    _row_at_reynolds(re75, sec.re, sec.cl, polar.cl)
+    _row_at_reynolds(re75, sec.re, sec.cd, polar.cd)
     fx = fy = fz = mx = my = mz = 0.0
     t_sum = q_sum = 0.0
     n_vrs = 0
@@ -629,10 +631,12 @@ def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
     each on its own: the body of its parallel loop (kept out of it: numba 0.68 loses writes
     through a record's array field made in a parallel loop's own body) and, over all N, the
     serial kernel (``solve_batch_serial``), one compiled layer less to optimise."""
+    polar = Polar(np.empty(sec.cl.shape[1]), np.empty(sec.cd.shape[1]), sec.alpha0_rad,
+                  sec.dalpha_rad)  # each condition's section rows (``_solve_condition``)
     for i in range(start, stop):
         rpm_per_rad = _RPM_PER_RADPS
         x1 = cond.omega_radps[i]
-        p1 = _solve_condition(i, x1, False, cond, rotor, sec, settings, out)
+        p1 = _solve_condition(i, x1, False, cond, rotor, sec, settings, out, polar)
         out.omega[i] = x1
         out.match_ok[i] = True
         out.n_solves[i] = 1
@@ -687,7 +691,7 @@ def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
             f_prev = abs(f1)
             x0, p0 = x1, p1
             x1 = x2
-            p1 = _solve_condition(i, x1, True, cond, rotor, sec, settings, out)
+            p1 = _solve_condition(i, x1, True, cond, rotor, sec, settings, out, polar)
             out.omega[i] = x1
             out.n_solves[i] += 1
         out.match_ok[i] = ok

@@ -5,7 +5,7 @@ a while)."""
 
 from __future__ import annotations
 
-__all__ = ["JIT", "JIT_INNER", "compile_pending"]
+__all__ = ["JIT", "JIT_INNER", "JIT_INNER_NO_NRT", "JIT_NO_NRT", "compile_pending"]
 
 #: numba options of every compiled function of the project (``@numba.njit(**JIT, ...)``):
 #: cached on disk, and without the C-callable wrapper numba otherwise compiles into each
@@ -17,6 +17,14 @@ JIT: dict = {"cache": True, "no_cfunc_wrapper": True}
 #: argument and boxes the result: every member where they are records; a Python call of one
 #: crashes the process, ``tests/twing_sim/sim/test_kernel_wrappers.py``).
 JIT_INNER: dict = {**JIT, "no_cpython_wrapper": True}
+#: ``JIT`` without numba's reference counting (``_nrt``, a numba option its type stubs do not
+#: list): no atomic increment and decrement of every array a record holds at each call and
+#: field read, in loops where those were a tenth of the time (the blade-element loop, the
+#: simulator's step). Such a function allocates nothing, and every compiled function it calls
+#: is marked so too or inlined (``tests/twing_sim/sim/test_kernel_nrt.py``).
+JIT_NO_NRT: dict = {**JIT, "_nrt": False}
+#: ``JIT_NO_NRT`` for functions only compiled code calls (no CPython wrapper, as ``JIT_INNER``).
+JIT_INNER_NO_NRT: dict = {**JIT_INNER, "_nrt": False}
 
 
 def compile_pending(dispatcher) -> bool:

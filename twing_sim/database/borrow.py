@@ -24,18 +24,17 @@ from numba.core import cgutils, errors
 from numba.core.runtime.nrtdynmod import _meminfo_struct_type
 from numba.extending import intrinsic
 
-from aero.kernel_cache import JIT, JIT_INNER
+from aero.kernel_cache import JIT_INNER_NO_NRT, JIT_NO_NRT
 
 __all__ = ["INNER", "NO_NRT", "field"]
 
-# numba options of every function the step reaches: the project's (``aero.kernel_cache.JIT``),
-# compiled without reference counting (``_nrt``, a numba option its type stubs do not list;
-# twing_sim.sim.kernel's docstring).
-NO_NRT: dict = {**JIT, "_nrt": False}
+# numba options of every function the step reaches: the project's, compiled without reference
+# counting (``aero.kernel_cache.JIT_NO_NRT``; twing_sim.sim.kernel's docstring).
+NO_NRT: dict = JIT_NO_NRT
 #: ``NO_NRT`` for functions only compiled code calls: no CPython wrapper either (never called
 #: from Python, ``tests/twing_sim/sim/test_kernel_wrappers.py``; a wrapper unboxes every
 #: argument, hundreds of record members where the function takes records).
-INNER: dict = {**JIT_INNER, "_nrt": False}
+INNER: dict = JIT_INNER_NO_NRT
 
 
 @intrinsic

@@ -1,9 +1,11 @@
 """The step compiles without numba's reference counting (``_nrt=False``, issue 17 item 5):
-every compiled function the step reaches is marked so itself. numba keeps one compiled version
-per signature and an unmarked function inherits the flag of whichever caller compiles it
-first, so an unmarked leaf would make the step's code depend on the import order (and one
-that returns an array, compiled first inside the step, would be freed twice by a later
-counting caller). Read from the dispatchers' options: nothing is compiled here."""
+every compiled function the step reaches is marked so itself; so is the blade-element
+kernel's element loop (``aero.bem_kernel._solve_condition``, issue 17 item 3). numba keeps
+one compiled version per signature and an unmarked function inherits the flag of whichever
+caller compiles it first, so an unmarked leaf would make the step's code depend on the
+import order (and one that returns an array, compiled first inside the step, would be freed
+twice by a later counting caller). Read from the dispatchers' options: nothing is compiled
+here."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import types
 import numba
 from numba.core.registry import CPUDispatcher
 
+from aero import bem_kernel
 from twing_sim.database import lookup
 from twing_sim.sim import kernel
 
@@ -57,6 +60,20 @@ def test_every_function_the_step_reaches_is_compiled_without_reference_counting(
                  ("twing_sim.database.lookup", "_locate")]:
         assert leaf in found, leaf
     assert unmarked(ROOTS) == []
+
+
+def test_the_blade_element_loop_is_compiled_without_reference_counting():
+    """Each element's solve took its records' arrays (the section rows, the vortex-ring
+    table) with an atomic increment and decrement at every call and field read: ~10 % of the
+    kernel's time (``benchmarks/bench_propeller_share.py``). Its loop now counts nothing."""
+    root = bem_kernel._solve_condition
+    found = reachable([root])
+    for leaf in [("aero.bem_kernel", "_solve_element"), ("aero.bem_kernel", "_row_at_reynolds"),
+                 ("aero.bem_kernel", "_element_residual"),
+                 ("aero.vortex_ring", "axial_flux_velocity")]:
+        assert leaf in found, leaf
+    assert root.targetoptions.get("_nrt") is False
+    assert unmarked([root]) == []
 
 
 def test_the_check_finds_an_unmarked_callee():
