@@ -13,10 +13,13 @@ of stepping: one ``sim.step(commands)`` per step from Python (what a closed loop
 pays); ``sim.run(n)`` (steps inside one compiled call); a batch of 1,024 vehicles through
 ``run(n)`` (numba threads: ``NUMBA_NUM_THREADS``). The runs restart from the same state every
 ``RESTART_STEPS`` steps (4 s: the untrimmed vehicle is still in the air; it would reach the
-ground after about 6 s, where the ground sub-steps make a step cost more).
-Targets (issue 5): single ``step()`` >= 1.0 x JSBSim's steps per second; batch of 1,024
->= 300,000 vehicle-steps per second. Prints a table, then one JSON line (``"peer"`` is
-null when jsbsim is not installed).
+ground after about 6 s, where the ground sub-steps make a step cost more). Standing on the
+ground: ``sim.step(commands)`` of one vehicle on its feet at the start position, throttle
+``GROUND_THROTTLE`` (below lift-off), the same wind and deflections: every step in the ground
+sub-steps (the feet in contact).
+Targets (issue 17): single ``step()`` >= 1.5 x JSBSim's steps per second airborne and
+>= 0.5 x standing on the ground; batch of 1,024 >= 600,000 vehicle-steps per second.
+Prints a table, then one JSON line (``"peer"`` is null when jsbsim is not installed).
 
 With ``--batches 1,4,...,16384`` it sweeps the batch size instead (no peer): ``run(n)`` on each
 batch, restarted every ``RESTART_STEPS`` steps or every ``SWEEP_LOG_VEHICLE_STEPS`` vehicle-steps,
@@ -45,6 +48,7 @@ from twing_sim.sim.simulator import Commands, Simulator
 DT = 0.004
 BATCH = 1024
 HOVER_THROTTLE = 0.57
+GROUND_THROTTLE = 0.3  # standing: the engines running below lift-off (0.57 hovers)
 SURFACES_RAD = (0.05, -0.05, 0.03, -0.03)
 RESTART_STEPS = 1000
 SWEEP_LOG_VEHICLE_STEPS = 2**20  # ~320 MB of log rows (304 bytes per vehicle-step)
@@ -78,15 +82,27 @@ def _jsbsim(seconds: float) -> dict | None:
             "altitude_ft_after": round(float(fdm["position/h-sl-ft"]), 1)}
 
 
-def _sim(db: Path, batch: int | None) -> tuple[Simulator, object]:
+def _sim(db: Path, batch: int | None, height_m: float = 50.0) -> tuple[Simulator, object]:
+    """The simulator and its start state ``height_m`` above the standing one (0: standing)."""
     n = 1 if batch is None else batch
     wind = WindParams.from_config(speed_mps=5.0, direction_from_deg=270.0,
                                   turbulence="moderate", batch=n)
     sim = Simulator.from_vehicle("twing", batch=batch, dt=DT, seed=0, database=db, wind=wind)
     start = sim.state()
     pos = np.array(start.position_ned_m, dtype=float)
-    pos[..., 2] -= 50.0
+    pos[..., 2] -= height_m
     return sim, dataclasses.replace(start, position_ned_m=pos)
+
+
+def _stepping(sim: Simulator, start, cmd: Commands):
+    """k ``sim.step(cmd)`` calls from ``start``, restarted every ``RESTART_STEPS``."""
+    def stepping(k: int) -> None:
+        step = sim.step
+        for done in range(0, k, RESTART_STEPS):
+            sim.reset(start)
+            for _ in range(min(RESTART_STEPS, k - done)):
+                step(cmd)
+    return stepping
 
 
 def _batch_sweep(db: Path, batches: list[int], seconds: float) -> int:
@@ -143,12 +159,7 @@ def main() -> int:
     n_prop = sim.n_prop
     cmd = Commands(throttle=[HOVER_THROTTLE] * n_prop, surfaces_rad=SURFACES_RAD)
 
-    def stepping(k: int) -> None:
-        step = sim.step
-        for done in range(0, k, RESTART_STEPS):
-            sim.reset(start)
-            for _ in range(min(RESTART_STEPS, k - done)):
-                step(cmd)
+    stepping = _stepping(sim, start, cmd)
 
     def running(k: int) -> None:
         for done in range(0, k, RESTART_STEPS):
@@ -159,6 +170,14 @@ def main() -> int:
     running(2)  # compiled already (numba cache), warm
     step_rate = 1.0 / seconds_per_call(stepping, args.seconds)
     run_rate = 1.0 / seconds_per_call(running, args.seconds)
+    gsim, gstart = _sim(db, None, height_m=0.0)
+    ground_stepping = _stepping(gsim, gstart, Commands(throttle=[GROUND_THROTTLE] * n_prop,
+                                                       surfaces_rad=SURFACES_RAD))
+    ground_stepping(2)
+    ground_rate = 1.0 / seconds_per_call(ground_stepping, args.seconds)
+    ground_drift_m = float(np.max(np.abs(np.asarray(gsim.state().position_ned_m)
+                                         - np.asarray(gstart.position_ned_m))))
+    del gsim
     bsim, bstart = _sim(db, BATCH)
 
     def batch_running(k: int) -> None:
@@ -170,11 +189,14 @@ def main() -> int:
     batch_rate = BATCH / seconds_per_call(batch_running, args.seconds)
     figures = {"single_step_steps_per_s": round(step_rate, 1),
                "single_run_steps_per_s": round(run_rate, 1),
+               "ground_step_steps_per_s": round(ground_rate, 1),
+               "ground_max_drift_m": round(ground_drift_m, 4),
                f"batch{BATCH}_run_vehicle_steps_per_s": round(batch_rate, 1),
                "numba_threads": nb.get_num_threads()}
     if peer is not None:
         figures["single_step_vs_jsbsim_ratio"] = round(step_rate / peer["steps_per_s"], 3)
         figures["single_run_vs_jsbsim_ratio"] = round(run_rate / peer["steps_per_s"], 3)
+        figures["ground_step_vs_jsbsim_ratio"] = round(ground_rate / peer["steps_per_s"], 3)
     print(f"Simulator throughput, twing at dt = {DT * 1e3:g} ms, hover in wind + turbulence "
           f"(numba threads: {nb.get_num_threads()})")
     print(f"  {'case':<44}{'steps/s':>14}{'vs JSBSim':>11}")
@@ -183,11 +205,13 @@ def main() -> int:
                          "JSBSim (not installed)", ref),
                         ("twing-sim sim.step(cmd), one vehicle", step_rate),
                         ("twing-sim sim.run(n), one vehicle", run_rate),
+                        ("twing-sim sim.step(cmd), on the ground", ground_rate),
                         (f"twing-sim run(n), batch {BATCH} (vehicle-steps)", batch_rate)):
         ratio = f"{rate / ref:>10.2f}x" if ref and rate else f"{'-':>11}"
         print(f"  {label:<44}{rate or float('nan'):>14,.0f}{ratio}")
-    print(f"  targets (issue 17): sim.step >= 1.5 x JSBSim airborne; batch {BATCH} >= "
-          "600,000 vehicle-steps/s on 2 cores")
+    print(f"  targets (issue 17): sim.step >= 1.5 x JSBSim airborne, >= 0.5 x standing on the "
+          f"ground; batch {BATCH} >= 600,000 vehicle-steps/s on 2 cores")
+    print(f"  standing: the feet moved <= {ground_drift_m:.4f} m in the last timed call")
     print(json.dumps({"benchmark": "sim", "figures": figures, "peer": peer}))
     return 0
 

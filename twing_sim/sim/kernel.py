@@ -1,15 +1,17 @@
 """The Simulator's compiled step: one ``numba.njit`` kernel that advances all vehicles.
 
 ``_run_steps`` runs ``n_steps`` steps of every vehicle (the physics is in
-:mod:`twing_sim.sim.simulator`'s docstring). Per step, the wind, servos and engine lags advance
-for the whole batch, then one RK4 step of all vehicles: four stage evaluations
-(``_stage_rows``: air data per vehicle, one batched database lookup, then per vehicle
-ground contact, rotor momentum, variation and the rigid-body derivative, ``_loads_row``).
-A vehicle whose feet touch, or could reach, the ground within the step (``_may_touch``) is
-then redone alone (``_vehicle_step``) in ``n_sub`` RK4 sub-steps of dt / n_sub, with the
-commands, servos, throttle and wind held over all of them: the regularised-friction ground
-model is stable only for short steps. Nothing is allocated per step: the lookups run on the
-scratch of the ``KernelArgs`` (allocated in Python, ``scratch_for``).
+:mod:`twing_sim.sim.simulator`'s docstring). Per step, the wind, servos and engine lags
+advance for the whole batch, then one RK4 step of all vehicles: four stage evaluations
+(``_stage_rows``: air data per vehicle, one batched database lookup, then per vehicle ground
+contact, rotor momentum, variation and the rigid-body derivative, ``_loads_row``). A vehicle
+whose feet touch, or could reach, the ground within the step (``_may_touch``) is then redone
+alone (``_vehicle_step``) in ``n_sub`` RK4 sub-steps of dt / n_sub, with the commands,
+servos, throttle and wind held over all of them: the regularised-friction ground model is
+stable only for short steps. When every vehicle is near the ground (one standing vehicle, a
+batch on the ground) the step of all is not taken (it would be thrown away: 16 stage
+evaluations a step instead of 20, the same values). Nothing is allocated per step: the
+lookups run on the scratch of the ``KernelArgs`` (allocated in Python, ``scratch_for``).
 
 Vehicles do not interact, so a vehicle's arithmetic does not depend on the others: a batch
 equals single runs bit for bit, and the parallel run (``Simulator``: contiguous groups of
@@ -577,12 +579,13 @@ def _run_steps(n_steps, step0, row0, args):
         # pre-drawn turbulence normals
         t_start = t0_s + (step0 + s) * dt
         row = row0 + s if recording else -1
-        any_near = False
+        any_near, all_near = False, True
         for i in range(n):
             tv[i] = t_start
             oot0[i] = oot[i]
             near[i] = n_sub > 1 and _may_touch(x, i, feet, ground_z, foot_reach_m, dt)
             any_near |= near[i]
+            all_near &= near[i]
             for j in range(3):
                 pos0[i, j] = x[i, j]
                 vel0[i, j] = x[i, 3 + j]
@@ -590,35 +593,37 @@ def _run_steps(n_steps, step0, row0, args):
         actuator_into(defl, cmd_surf, dt, fault, actuators, defl)
         throttle_lag_into(thr, cmd_thr, dt, engine, thr)
         _throttle_mix(thr, w_mean, w_diff, th, td)
-        # one RK4 step of dt for all (the vehicles near the ground are redone below); one
+        # one RK4 step of dt for all (the vehicles near the ground are redone below, and
+        # when all are, it is not taken: its values for them are thrown away); one
         # call site of the stage evaluation (each site's record arguments cost compile time)
-        for stage in range(4):
-            if stage > 0:
-                a = dt if stage == 3 else half
-                for i in range(n):  # rk4_stage (which returns its output: not below here)
-                    _stage_row(x, ks[stage - 1], a, i, xs)
-                bad, col = _check_rows(xs, near)
-                if bad >= 0:
-                    break
-            _stage_rows(x if stage == 0 else xs, wind_now, inputs, plant, st, ks[stage])
-            if stage == 0 and recording:
-                for i in range(n):
-                    for j in range(3):
-                        log_force[row, c0 + i, j] = fa[i, j]
-                        log_moment[row, c0 + i, j] = ma[i, j]
-        if bad >= 0:
-            break
-        for i in range(n):  # rk4_combine
-            _combine_row(x, k1, k2, k3, k4, dt, i, xn)
-        bad, col = _check_rows(xn, near)
-        if bad >= 0:
-            break
-        for i in range(n):
-            if not near[i]:
-                _normalize_row(xn, i, np.int64(I_QUAT))
-        bad, col = _check_rows(xn, near)
-        if bad >= 0:
-            break
+        if not all_near:
+            for stage in range(4):
+                if stage > 0:
+                    a = dt if stage == 3 else half
+                    for i in range(n):  # rk4_stage (which returns its output: not below here)
+                        _stage_row(x, ks[stage - 1], a, i, xs)
+                    bad, col = _check_rows(xs, near)
+                    if bad >= 0:
+                        break
+                _stage_rows(x if stage == 0 else xs, wind_now, inputs, plant, st, ks[stage])
+                if stage == 0 and recording:
+                    for i in range(n):
+                        for j in range(3):
+                            log_force[row, c0 + i, j] = fa[i, j]
+                            log_moment[row, c0 + i, j] = ma[i, j]
+            if bad >= 0:
+                break
+            for i in range(n):  # rk4_combine
+                _combine_row(x, k1, k2, k3, k4, dt, i, xn)
+            bad, col = _check_rows(xn, near)
+            if bad >= 0:
+                break
+            for i in range(n):
+                if not near[i]:
+                    _normalize_row(xn, i, np.int64(I_QUAT))
+            bad, col = _check_rows(xn, near)
+            if bad >= 0:
+                break
         if any_near:
             for i in range(n):
                 if near[i]:

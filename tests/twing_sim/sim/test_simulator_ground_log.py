@@ -4,11 +4,13 @@ kept in blocks (memory ~ the raw data)."""
 
 from __future__ import annotations
 
+import dataclasses
 import tracemalloc
 
 import numpy as np
 import pytest
 
+from twing_sim.plant.wind import WindParams
 from twing_sim.sim.simulator import Commands, SimulationDiverged, Simulator, State
 
 
@@ -52,6 +54,40 @@ def test_stands_still_at_4ms_for_60s_then_lifts_off(database):
     assert np.hypot(x[-1, 3], x[-1, 4]) == pytest.approx(creep, rel=0.05)
     s = sim.run(500, Commands(throttle=1.0))  # 2 s at full throttle
     assert s0.position_ned_m[2] - s.position_ned_m[2] > 1.0
+
+
+def test_a_step_with_every_vehicle_on_the_ground_equals_a_mixed_batchs(database):
+    """With every vehicle near the ground the kernel skips the step of all (its values for
+    them are thrown away: only the sub-steps count); in a batch where one vehicle flies it is
+    taken. A vehicle's values must not depend on which: a standing and a flying vehicle, in a
+    batch and each alone (the standing one alone takes the shortcut at every step), bit for
+    bit, in turbulence and with a throttle step that lifts the standing one off."""
+    wind = WindParams.from_config(speed_mps=5.0, direction_from_deg=270.0,
+                                  turbulence="moderate", batch=2)
+    batch = Simulator.from_vehicle("twing", database=database, dt=0.004, batch=2,
+                                   seed=[3, 4], wind=wind)
+    start = batch.state()
+    pos = np.array(start.position_ned_m, dtype=float)
+    pos[1, 2] -= 20.0  # the second vehicle 20 m up
+    start = dataclasses.replace(start, position_ned_m=pos)
+    throttle = np.array([[0.3, 0.3], [0.57, 0.57]])
+    runs = []
+    for sim, first, rows in [(batch, start, slice(None))] + [
+            (Simulator.from_vehicle("twing", database=database, dt=0.004, seed=seed,
+                                    wind=WindParams.from_config(speed_mps=5.0,
+                                                                direction_from_deg=270.0,
+                                                                turbulence="moderate")),
+             State(*(np.asarray(getattr(start, f.name))[i]
+                     for f in dataclasses.fields(State))), i)
+            for i, seed in enumerate([3, 4])]:
+        sim.reset(first)
+        sim.run(250, Commands(throttle=throttle[rows]))
+        sim.run(250, Commands(throttle=np.where(throttle[rows] < 0.5, 0.8, 0.57)))
+        runs.append(sim.log())
+    assert runs[1]["state"][-1, 2] < start.position_ned_m[0, 2] - 0.1  # lifted off
+    for i in range(2):
+        for key, a in runs[0].items():
+            assert np.array_equal(a[:, i], runs[1 + i][key]), (i, key)
 
 
 def test_without_substeps_the_feet_chatter_at_4ms(database):
