@@ -9,6 +9,11 @@ about 1.5 x the raw data (the unfilled tail of the last block) and a long sessio
 (150,000 steps) takes a few dozen blocks, so ``log()`` is one concatenation of them.
 
 ``keep=False`` (sensors without recording) reuses one block, overwritten by every call.
+``recycled()`` (the Simulator's reset) starts an empty log that takes the old one's blocks
+again as it grows (a block at least as long as it asks for): a fresh block's first rows
+fault in zeroed pages (~6 % of a recorded batch's step, 311 kB of log a step for 1,024
+vehicles), a reused one's do not. ``log()`` copies the rows out: nothing outside holds a
+block.
 """
 
 from __future__ import annotations
@@ -46,8 +51,10 @@ MAX_BLOCK_BYTES = 32 * 2 ** 20
 class LogBlocks:
     """Log rows of ``n`` vehicles with ``n_prop`` propellers and ``n_surf`` surfaces."""
 
-    def __init__(self, n: int, n_prop: int, n_surf: int, *, keep: bool = True) -> None:
+    def __init__(self, n: int, n_prop: int, n_surf: int, *, keep: bool = True,
+                 spare: tuple[LogBlock, ...] = ()) -> None:
         self.n, self.n_prop, self.n_surf, self.keep = n, n_prop, n_surf, keep
+        self._spare = list(spare)  # an earlier log's blocks, reused by ``empty``
         self.row_bytes = 8 * n * (1 + STATE_SIZE + 3 * n_prop + 2 * n_surf + 9 + 1)
         self.max_rows = max(MIN_BLOCK_ROWS, MAX_BLOCK_BYTES // self.row_bytes)
         self.blocks: list[LogBlock] = []  # full blocks, then the one being filled
@@ -55,8 +62,18 @@ class LogBlocks:
         self.rows = 0  # rows logged
         self._block, self._row, self._room = (), 0, 0  # the block being filled, its next row
 
+    def recycled(self) -> LogBlocks:
+        """An empty log of the same vehicles that reuses this one's blocks (this one is
+        dropped: its rows are gone)."""
+        return LogBlocks(self.n, self.n_prop, self.n_surf, keep=self.keep,
+                         spare=(*self.blocks, *self._spare))
+
     def empty(self, rows: int) -> LogBlock:
-        """A new block of ``rows`` rows (uninitialised)."""
+        """A block of at least ``rows`` rows (uninitialised): the smallest spare one that
+        holds them (``recycled``), else a new one of ``rows``."""
+        fits = [j for j, b in enumerate(self._spare) if b.t_s.shape[0] >= rows > 0]
+        if fits:
+            return self._spare.pop(min(fits, key=lambda j: self._spare[j].t_s.shape[0]))
         n, p, s = self.n, self.n_prop, self.n_surf
         return LogBlock(t_s=np.empty((rows, n)), state=np.empty((rows, n, STATE_SIZE)),
                         rpm=np.empty((rows, n, p)), surface_deflection_rad=np.empty((rows, n, s)),
@@ -93,8 +110,8 @@ class LogBlocks:
 
     @property
     def nbytes(self) -> int:
-        """Bytes held by the blocks (filled or not)."""
-        return sum(a.nbytes for block in self.blocks for a in block)
+        """Bytes held by the blocks (filled or not, and the spare ones)."""
+        return sum(a.nbytes for block in (*self.blocks, *self._spare) for a in block)
 
     def arrays(self, start: int = 0) -> dict[str, np.ndarray]:
         """The rows from ``start`` on (0-based), one array per key, at a cost of the rows

@@ -208,6 +208,7 @@ class Simulator:
         self._pool_threads = 0
         self._set_logs, self._held_logs = None, None  # the log block the held args point at
         self._no_log = LogBlocks(self.n, self.n_prop, self.n_surf).empty(0)
+        self._log = LogBlocks(self.n, self.n_prop, self.n_surf, keep=self.record)
         self._sensors = self._make_sensors(sensors)
         self._first_reset = True
         self._helper, self._compile_helper = None, bool(compile_helper)
@@ -294,7 +295,7 @@ class Simulator:
         self._first_reset = False
         self._rpm[:] = self._initial_rpm()
         self._rows0 = (self._x[0], self._rpm[0], self._defl[0])  # state() of one vehicle
-        self._log = LogBlocks(self.n, self.n_prop, self.n_surf, keep=self.record)
+        self._log = self._log.recycled()  # its blocks reused as it grows: no fresh pages
         if self._sensors is not None:
             x = self._x
             self._readings = self._sensors.reset(x[:, 0:3], x[:, 3:6], 0.0, x[:, 6:10],
@@ -337,12 +338,15 @@ class Simulator:
         r = self._readings
         return SensorReadings(*(a[0] for a in r)) if self.single else r
 
-    def _initial_rpm(self) -> np.ndarray:
-        x = self._x
+    def _initial_rpm(self, index=slice(None)) -> np.ndarray:
+        """The looked-up rpm of the vehicles ``index`` (default all) at their state,
+        throttle and deflections (each vehicle's own lookup: the same values whichever
+        others are looked up with it)."""
+        x = self._x[index]
         from twing_sim.plant.quaternion import quat_to_matrix
 
         vb = np.einsum("nji,nj->ni", quat_to_matrix(x[:, 6:10]), x[:, 3:6])
-        return self.tables.forces(vb, x[:, 10:13], self._thr, self._defl).rpm
+        return self.tables.forces(vb, x[:, 10:13], self._thr[index], self._defl[index]).rpm
 
     def state(self) -> State:
         """The current state (fresh copies)."""
@@ -455,14 +459,21 @@ class Simulator:
 
     def _kernel_call(self) -> tuple:
         """(x, wind params, kernel entry, the held ``KernelArgs`` of each group (one: the
-        whole batch), each group's first vehicle, the turbulence cursors (N, 1)), cached:
-        rebuilt after ``reset`` (new state arrays) or ``set_wind_params``. The arguments are
-        held on the compiled side: one object to unbox per call."""
+        whole batch), each group's first vehicle, the turbulence cursors (N, 1), the held
+        wind parameter record), cached: rebuilt after ``reset`` (new state arrays) or a
+        ``set_wind_params`` of other shapes. The arguments are held on the compiled side: one
+        object to unbox per call."""
         c = self._call
         if c is not None and c[0] is self._x and c[1] is self.wind.params:
             return c
         wp = self.wind.params
-        records = self._kernel_records()
+        vehicles, wind, plant = self._kernel_records()
+        # the held wind parameters are this simulator's own arrays (``set_wind_params``
+        # updates them in place), never a caller's ``WindParams``' arrays
+        held_wind = wind.params._replace(**{k: np.array(v) for k, v in
+                                            wind.params._asdict().items()
+                                            if isinstance(v, np.ndarray)})
+        records = (vehicles, wind._replace(params=held_wind), plant)
         groups = self._groups()
         held = [make_kernel_args(*self._group_args(records, a, b)) for a, b in groups]
         self._set_logs = compiled_entry(set_kernel_logs, (held[0], self._no_log))
@@ -485,7 +496,7 @@ class Simulator:
                 weakref.finalize(self, self._pool.shutdown, wait=False)
         turbulence = records[1].state
         self._call = c = (self._x, wp, kernel, held, [a for a, _ in groups],
-                          (turbulence.cursor, turbulence.noise.shape[2]))
+                          (turbulence.cursor, turbulence.noise.shape[2]), held_wind)
         return c
 
     def _run_groups(self, kernel, held: list, starts: list, turbulence: tuple, k: int,
@@ -605,6 +616,17 @@ class Simulator:
         if params.batch != self.n:
             raise ValueError(f"wind: batch {params.batch} for a simulator of {self.n} vehicles")
         self.wind.params = params
+        c = self._call
+        if c is not None:  # the held step's wind arrays take the new values in place (a
+            # vector env sets new wind at every episode reset: rebuilding every group's
+            # kernel arguments took ~0.7 ms); other shapes or scalars: rebuilt at the next step
+            held, new = c[6], params.kernel_args(self.wind.ground_z_ned_m)
+            if all(a.shape == b.shape and a.dtype == b.dtype if isinstance(a, np.ndarray)
+                   else a == b for a, b in zip(held, new, strict=True)):
+                for a, b in zip(held, new, strict=True):
+                    if isinstance(a, np.ndarray):
+                        a[...] = b
+                self._call = (c[0], params, *c[2:])
 
     def reset_vehicles(self, index, state_rows: np.ndarray, *, throttle=0.0,
                        deflection_rad=0.0, seed=None) -> None:
@@ -625,8 +647,7 @@ class Simulator:
         mask = np.zeros(self.n, dtype=bool)
         mask[idx] = True
         self.wind.reset(seed=seed, mask=mask)
-        rpm = self._initial_rpm()
-        self._rpm[idx] = rpm[idx]
+        self._rpm[idx] = self._initial_rpm(idx)
 
     @property
     def state_array(self) -> np.ndarray:

@@ -122,6 +122,45 @@ def test_parallel_equals_serial(database):
         assert np.array_equal(a, runs[1][1][key]), key
 
 
+def test_new_wind_parameters_update_the_held_step_in_place(database):
+    """A vector env sets new wind at every episode reset: with the same shapes the held
+    step's wind arrays take the values in place (no rebuild of every group's kernel
+    arguments), bit for bit what a rebuilt step flies, and neither the old nor the new
+    ``WindParams``' own arrays are written; new shapes (another gust count) rebuild."""
+    n = 3
+    start = State(0.0, [0.0, 0.0, -50.0], [6.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0],
+                  [0.0, 0.0, 0.0], np.zeros(2), np.zeros(4))
+    first = WindParams.from_config(speed_mps=4.0, direction_from_deg=90.0,
+                                   turbulence="moderate", batch=n)
+    second = dataclasses.replace(first, steady_ned_mps=np.tile([-2.0, 3.0, 0.5], (n, 1)),
+                                 w20_mps=np.array([0.5, 1.0, 2.0]))
+    kept = {k: np.array(v) for k, v in dataclasses.asdict(first).items()
+            if isinstance(v, np.ndarray)}
+    runs = []
+    for rebuild in (False, True):
+        sim = _sim(database, batch=n, wind=first, seed=7)
+        sim.reset(start)
+        sim.run(50, Commands(throttle=0.6))
+        held = sim._call[3]
+        sim.set_wind_params(second)
+        if rebuild:
+            sim._call = None  # the next step builds its kernel arguments afresh
+        else:
+            assert sim._call[1] is second and sim._call[3] is held  # updated in place
+        sim.run(150, Commands(throttle=0.6))
+        runs.append(sim.log())
+    for key, a in runs[0].items():
+        assert np.array_equal(a, runs[1][key]), key
+    assert not np.array_equal(runs[0]["wind_ned_mps"][60:, 0], runs[0]["wind_ned_mps"][:40, 0])
+    assert all(np.array_equal(getattr(first, k), v) for k, v in kept.items())
+    assert np.array_equal(second.steady_ned_mps, np.tile([-2.0, 3.0, 0.5], (n, 1)))
+    gusty = WindParams.from_config(gusts=[Gust(1.0, 2.0, (0.0, 2.0, 0.0))], batch=n)
+    sim.set_wind_params(gusty)  # one gust a vehicle, where there were none: rebuilt
+    assert sim._call[1] is not gusty
+    sim.run(10)
+    assert sim._call[1] is gusty
+
+
 def test_divergence_names_step_and_quantity(database):
     sim = _sim(database, dt=0.001)
     sim.run(10)

@@ -157,3 +157,37 @@ def test_log_blocks_memory_and_equality(database):
     tail = a.log(start=n - 300)
     assert all(np.array_equal(tail[k], la[k][n - 300:]) for k in la)
     assert a.log(start=n)["state"].shape == (0, 13)
+
+
+def test_a_reset_reuses_the_log_blocks(database):
+    """After a reset the log starts empty and grows into the old log's blocks (no new
+    memory for the same run again: a fresh block's first rows fault in zeroed pages); the
+    log taken before the reset keeps its rows (``log()`` copies), and the new rows equal a
+    fresh simulator's bit for bit."""
+    a = Simulator.from_vehicle("twing", database=database, seed=4)
+    cmd = Commands(throttle=0.7)
+    a.run(3000, cmd)
+    before = a.log()
+    kept = {k: v.copy() for k, v in before.items()}
+    blocks = {id(b.t_s) for b in a._log.blocks}
+    a.reset()
+    assert a._log.rows == 0 and a.log()["t_s"].shape == (0,)
+    tracemalloc.start()
+    start = tracemalloc.get_traced_memory()[0]
+    a.run(3000, cmd)
+    grown = tracemalloc.get_traced_memory()[0] - start
+    tracemalloc.stop()
+    assert {id(b.t_s) for b in a._log.blocks} == blocks  # the same blocks, refilled
+    assert grown < 0.05 * a._log.nbytes  # (a new log: 1.0; the rest is the returned State's)
+    held = a._log.nbytes
+    assert all(np.array_equal(before[k], kept[k]) for k in kept)
+    b = Simulator.from_vehicle("twing", database=database, seed=4)
+    b.reset()  # the same turbulence draw as a's second run
+    b.run(3000, cmd)
+    la, lb = a.log(), b.log()
+    assert all(np.array_equal(la[k], lb[k]) for k in la) and la["t_s"].shape == (3000,)
+    a.reset()
+    a.run(100, cmd)  # a shorter run takes the first block, the others stay spare
+    assert a._log.rows == 100 and a.log()["t_s"].shape == (100,)
+    assert len(a._log.blocks) == 1 and id(a._log.blocks[0].t_s) in blocks
+    assert a._log.nbytes == held  # nothing new, the spares counted
