@@ -4,7 +4,7 @@
 :mod:`twing_sim.sim.simulator`'s docstring). Per step, the wind, servos and engine lags
 advance for the whole batch, then one RK4 step of all vehicles: four stage evaluations
 (``_stage_rows``: air data per vehicle, one batched database lookup, then per vehicle ground
-contact, rotor momentum, variation and the rigid-body derivative, ``_loads_row``). A vehicle
+contact, rotor momentum, variation and the rigid-body derivative, ``_loads_rows``). A vehicle
 whose feet touch, or could reach, the ground within the step (``_may_touch``) is then redone
 alone (``_vehicle_step``) in ``n_sub`` RK4 sub-steps of dt / n_sub, with the commands,
 servos, throttle and wind held over all of them: the regularised-friction ground model is
@@ -221,7 +221,7 @@ class StageInputs(NamedTuple):
 
 
 class LoadsScratch(NamedTuple):
-    """``_loads_row``'s work arrays of N vehicles (a part of ``StageScratch``)."""
+    """``_loads_rows``' work arrays of N vehicles (a part of ``StageScratch``)."""
 
     aero_force: np.ndarray  # (N, 3) body, from the lookup
     aero_moment: np.ndarray  # (N, 3)
@@ -327,33 +327,36 @@ def _air_data(xs, i, wind, origin_altitude_m, density_inv):
 
 
 @nb.njit(**INNER)
-def _loads_row(xs, i, inputs, rigid_body, ground, rotor_momentum_per_radps, scr, k):
+def _loads_rows(xs, start, stop, inputs, rigid_body, ground, rotor_momentum_per_radps, scr, k):
     """After the lookup (aero force / moment in ``scr``, a ``LoadsScratch``): ground contact,
-    rotor momentum, variation and the rigid-body derivative of vehicle i into ``k[i]``
-    (``variation``: see ``Simulator.set_variation``). Takes the plant's records it uses, not
-    the whole ``PlantParams``: called per vehicle and stage, a narrow call costs less."""
+    rotor momentum, variation and the rigid-body derivative of vehicles start..stop-1 into
+    their rows of ``k`` (``variation``: see ``Simulator.set_variation``). Takes the plant's
+    records it uses, not the whole ``PlantParams``, and loops over the vehicles itself: a
+    call passes every array of its records word by word (a call per vehicle and stage was
+    ~9 % of a batch's step)."""
     # each record read once (a read of a record field takes references to its arrays)
     contact, body = scr.ground, scr.body
     fa, ma, fg, mg = scr.aero_force, scr.aero_moment, contact.force_body_N, \
         contact.moment_body_Nm
     ft, mt, h = body.force_body_N, body.moment_body_Nm, body.rotor_momentum_body_Nms
-    contact_row(BodyMotion(xs[i, 2], xs[i, 3], xs[i, 4], xs[i, 5], xs[i, 6], xs[i, 7], xs[i, 8],
-                           xs[i, 9], xs[i, 10], xs[i, 11], xs[i, 12]),
-                ground, scr.rotation, i, contact)
-    rotor_momentum_row(inputs.rpm, i, rotor_momentum_per_radps, h)
-    var = inputs.variation
-    a, s_inv, dx, dy, dz = var[i, 0], var[i, 1], var[i, 2], var[i, 3], var[i, 4]
-    fx, fy, fz = a * fa[i, 0], a * fa[i, 1], a * fa[i, 2]
-    # about the shifted CG: M - d x F; mass scale s: external loads and h over s
-    ft[i, 0] = (fx + fg[i, 0]) * s_inv
-    ft[i, 1] = (fy + fg[i, 1]) * s_inv
-    ft[i, 2] = (fz + fg[i, 2]) * s_inv
-    mt[i, 0] = (a * ma[i, 0] - (dy * fz - dz * fy) + mg[i, 0]) * s_inv
-    mt[i, 1] = (a * ma[i, 1] - (dz * fx - dx * fz) + mg[i, 1]) * s_inv
-    mt[i, 2] = (a * ma[i, 2] - (dx * fy - dy * fx) + mg[i, 2]) * s_inv
-    for j in range(3):
-        h[i, j] *= s_inv
-    _derivative_row(xs, i, body, rigid_body, k)
+    rotation, var, rpm = scr.rotation, inputs.variation, inputs.rpm
+    for i in range(start, stop):
+        contact_row(BodyMotion(xs[i, 2], xs[i, 3], xs[i, 4], xs[i, 5], xs[i, 6], xs[i, 7],
+                               xs[i, 8], xs[i, 9], xs[i, 10], xs[i, 11], xs[i, 12]),
+                    ground, rotation, i, contact)
+        rotor_momentum_row(rpm, i, rotor_momentum_per_radps, h)
+        a, s_inv, dx, dy, dz = var[i, 0], var[i, 1], var[i, 2], var[i, 3], var[i, 4]
+        fx, fy, fz = a * fa[i, 0], a * fa[i, 1], a * fa[i, 2]
+        # about the shifted CG: M - d x F; mass scale s: external loads and h over s
+        ft[i, 0] = (fx + fg[i, 0]) * s_inv
+        ft[i, 1] = (fy + fg[i, 1]) * s_inv
+        ft[i, 2] = (fz + fg[i, 2]) * s_inv
+        mt[i, 0] = (a * ma[i, 0] - (dy * fz - dz * fy) + mg[i, 0]) * s_inv
+        mt[i, 1] = (a * ma[i, 1] - (dz * fx - dx * fz) + mg[i, 1]) * s_inv
+        mt[i, 2] = (a * ma[i, 2] - (dx * fy - dy * fx) + mg[i, 2]) * s_inv
+        for j in range(3):
+            h[i, j] *= s_inv
+        _derivative_row(xs, i, body, rigid_body, k)
 
 
 @nb.njit(**INNER)
@@ -382,7 +385,7 @@ def plant_view(plant):
 def _stage_rows(xs, wind, inputs, plant, scr, k):
     """Derivatives of all vehicles at the stage states ``xs`` (N, 13) into ``k`` (N, 13),
     with the wind (N, 3) NED and ``inputs`` (a ``StageInputs``) held: air data per vehicle,
-    one batched lookup, then ``_loads_row`` per vehicle. ``plant`` a ``PlantView``, ``scr``
+    one batched lookup, then ``_loads_rows`` over the vehicles. ``plant`` a ``PlantView``, ``scr``
     a ``StageScratch`` of N vehicles (``make_stage_scratch``)."""
     V, al, be, p, q, r, ratio = scr.V, scr.alpha, scr.beta, scr.p, scr.q, scr.r, \
         scr.density_ratio
@@ -396,9 +399,8 @@ def _stage_rows(xs, wind, inputs, plant, scr, k):
     _lookup_rows(plant.tables, LookupInputs(V, al, be, inputs.throttle_mean, p, q, r,
                                             inputs.throttle_diff, ratio, inputs.deflection_rad),
                  out, scr.lookup, np.int64(0), xs.shape[0])
-    rb, ground, mom = plant.rigid_body, plant.ground, plant.engine.rotor_momentum_per_radps
-    for i in range(xs.shape[0]):
-        _loads_row(xs, i, inputs, rb, ground, mom, ls, k)
+    _loads_rows(xs, np.int64(0), xs.shape[0], inputs, plant.rigid_body, plant.ground,
+                plant.engine.rotor_momentum_per_radps, ls, k)
 
 
 @nb.njit(**INNER)
@@ -411,8 +413,8 @@ def _stage_loads_one(xs, i, wind, inputs, plant, scr, k):
     out = AeroLoads(ls.aero_force, ls.aero_moment, inputs.rpm, scr.power, inputs.out_of_table)
     if _lookup_one(plant.tables, i, pt, inputs.deflection_rad, out, scr.lookup):
         inputs.out_of_table[i] += 1
-    _loads_row(xs, i, inputs, plant.rigid_body, plant.ground,
-               plant.engine.rotor_momentum_per_radps, ls, k)
+    _loads_rows(xs, i, i + 1, inputs, plant.rigid_body, plant.ground,
+                plant.engine.rotor_momentum_per_radps, ls, k)
 
 
 @nb.njit(**INNER)
