@@ -14,9 +14,9 @@ pays); ``sim.run(n)`` (steps inside one compiled call); a batch of 1,024 vehicle
 ``run(n)`` (numba threads: ``NUMBA_NUM_THREADS``). The runs restart from the same state every
 ``RESTART_STEPS`` steps (4 s: the untrimmed vehicle is still in the air; it would reach the
 ground after about 6 s, where the ground sub-steps make a step cost more). Standing on the
-ground: ``sim.step(commands)`` of one vehicle on its feet at the start position, throttle
-``GROUND_THROTTLE`` (below lift-off), the same wind and deflections: every step in the ground
-sub-steps (the feet in contact).
+ground: ``sim.step(commands)`` of one vehicle on its feet at the start position, engines at
+idle (``GROUND_THROTTLE``), the same wind and deflections: every step in the ground sub-steps
+(the feet in contact; the largest drift of the feet in the last timed call is printed).
 Targets (issue 17): single ``step()`` >= 1.5 x JSBSim's steps per second airborne and
 >= 0.5 x standing on the ground; batch of 1,024 >= 600,000 vehicle-steps per second.
 Prints a table, then one JSON line (``"peer"`` is null when jsbsim is not installed).
@@ -48,7 +48,8 @@ from twing_sim.sim.simulator import Commands, Simulator
 DT = 0.004
 BATCH = 1024
 HOVER_THROTTLE = 0.57
-GROUND_THROTTLE = 0.3  # standing: the engines running below lift-off (0.57 hovers)
+GROUND_THROTTLE = 0.0  # standing: the engines at idle (at 0.3, 4 of 20 turbulent 4-s runs
+#                        slid the vehicle ~2 m: not standing)
 SURFACES_RAD = (0.05, -0.05, 0.03, -0.03)
 RESTART_STEPS = 1000
 SWEEP_LOG_VEHICLE_STEPS = 2**20  # ~320 MB of log rows (304 bytes per vehicle-step)
