@@ -338,7 +338,7 @@ class Simulator:
         r = self._readings
         return SensorReadings(*(a[0] for a in r)) if self.single else r
 
-    def _initial_rpm(self, index=slice(None)) -> np.ndarray:
+    def _initial_rpm(self, index: slice | np.ndarray = slice(None)) -> np.ndarray:
         """The looked-up rpm of the vehicles ``index`` (default all) at their state,
         throttle and deflections (each vehicle's own lookup: the same values whichever
         others are looked up with it)."""
@@ -621,11 +621,13 @@ class Simulator:
             # vector env sets new wind at every episode reset: rebuilding every group's
             # kernel arguments took ~0.7 ms); other shapes or scalars: rebuilt at the next step
             held, new = c[6], params.kernel_args(self.wind.ground_z_ned_m)
-            if all(a.shape == b.shape and a.dtype == b.dtype if isinstance(a, np.ndarray)
-                   else a == b for a, b in zip(held, new, strict=True)):
-                for a, b in zip(held, new, strict=True):
-                    if isinstance(a, np.ndarray):
-                        a[...] = b
+            pairs = list(zip(held, new, strict=True))
+            arrays = [(a, b) for a, b in pairs if isinstance(a, np.ndarray)]
+            if all(isinstance(b, np.ndarray) and (a.shape, a.dtype) == (b.shape, b.dtype)
+                   for a, b in arrays) and all(a == b for a, b in pairs
+                                              if not isinstance(a, np.ndarray)):
+                for a, b in arrays:
+                    a[...] = b
                 self._call = (c[0], params, *c[2:])
 
     def reset_vehicles(self, index, state_rows: np.ndarray, *, throttle=0.0,
