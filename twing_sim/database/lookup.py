@@ -299,10 +299,12 @@ lookup_scratch = nb.njit(**JIT_INNER)(new_lookup_scratch)
 
 
 @nb.njit(**INNER)
-def _accumulate(tables, scr, pt, defl, rpm, power):
+def _accumulate(data, defl_axis, n_prop, scr, pt, defl, rpm, power):
     """Loads at the 16 corners ``scr.nodes`` weighted by ``scr.weights``: scr.sums[0:6] force
-    and moment, rpm/power (n_prop,); not density-scaled; ``defl`` (n_controls,) rad;
-    ``tables`` a ``TableView``. True if a deflection was clamped.
+    and moment, rpm/power (n_prop,); not density-scaled; ``defl`` (n_controls,) rad; the
+    table's rows ``data``, deflection axis and propeller count (``TableView``'s: a call
+    passes every array of a record word by word, the whole view would be ~75 words a vehicle
+    and stage). True if a deflection was clamped.
 
     scr.sums[6:] holds the channel sums sum_k w_k row_k[c] over the 16 corners, 16 channels
     at a time (``simd.weighted_rows16``, ``weighted_rows8`` for a last 8; each channel's sum
@@ -311,8 +313,7 @@ def _accumulate(tables, scr, pt, defl, rpm, power):
     throttle_diff and deflection fractions weight those sums afterwards, once instead of at
     every corner (the same multilinear value).
     """
-    data, nodes, w, out = tables.rows, scr.nodes, scr.weights, scr.sums
-    defl_axis, n_prop = tables.deflection_rad, tables.n_prop
+    nodes, w, out = scr.nodes, scr.weights, scr.sums
     p, q, r, tdiff = pt.p, pt.q, pt.r, pt.throttle_diff
     clamped = False
     nd = defl_axis.shape[0]
@@ -378,7 +379,8 @@ def _lookup_one(tables, i, pt, defl, out, scr):
         _plane_corners(high, np.int64(1), s, cell_high, scr, np.int64(8))  # speed node 1
     else:
         clamped = _corners(high, pt, scr)
-    clamped |= _accumulate(tables, scr, pt, defl[i], rpm[i], power[i])
+    clamped |= _accumulate(tables.rows, tables.deflection_rad, n_prop, scr, pt, defl[i],
+                           rpm[i], power[i])
     sums = scr.sums
     force[i, 0], force[i, 1], force[i, 2] = ratio * sums[0], ratio * sums[1], ratio * sums[2]
     moment[i, 0], moment[i, 1], moment[i, 2] = ratio * sums[3], ratio * sums[4], ratio * sums[5]
