@@ -32,7 +32,7 @@ import weakref
 from aero.kernel_cache import compile_pending
 
 __all__ = ["COLD_COMPILE_S", "HELPER_ENV", "CompileHelper", "compile_ahead", "compile_notice",
-           "compile_pending", "spawn_helper"]
+           "compile_pending", "job_bytes", "spawn_helper"]
 
 #: Seconds of the plant kernels' first compilation on a 2-core AMD EPYC (the first env,
 #: vector env and scenario steps' 12-15 s with the compile helper, medians, 2026-12-21:
@@ -78,15 +78,10 @@ class CompileHelper:
         self.process, self._log = process, log
         self._finalizer = weakref.finalize(self, _terminate, process, log)  # also at exit
 
-    def compile(self, name: str, signature: tuple) -> bool:
-        """Hand the child its job: compile ``name`` of its module for ``signature``.
-        False where the signature cannot be pickled (numba could not cache the kernel
-        either) or the child is gone: the caller compiles the kernel itself."""
-        try:
-            job = pickle.dumps((name, tuple(signature)))
-        except Exception:
-            self.cancel()
-            return False
+    def compile(self, job: bytes) -> bool:
+        """Hand the child its job (``job_bytes``: compile a dispatcher of its module for a
+        signature). False where the child had its job already or is gone: the caller compiles
+        the kernel itself."""
         return self._send(job)
 
     def cancel(self) -> None:
@@ -179,6 +174,12 @@ def _spawn(module: str) -> CompileHelper | None:
         return None
 
 
+def job_bytes(name: str, signature: tuple) -> bytes:
+    """A helper's job: compile dispatcher ``name`` of its module for ``signature`` (numba
+    types, pickled as numba's own cache index pickles them; raises where they cannot be)."""
+    return pickle.dumps((name, tuple(signature)))
+
+
 def compile_ahead(dispatcher, signature: tuple) -> CompileHelper | None:
     """Start compiling ``dispatcher`` (a module-level compiled function cached on disk,
     ``numba.njit(**aero.kernel_cache.JIT)``) for ``signature`` (a tuple of numba types, what
@@ -195,15 +196,16 @@ def compile_ahead(dispatcher, signature: tuple) -> CompileHelper | None:
             spare.cancel()
         return None
     try:
-        key = (func.__module__, pickle.dumps((func.__name__, tuple(signature))))
+        job = job_bytes(func.__name__, signature)
     except Exception:  # a type numba cannot pickle: it cannot cache the kernel either
         return None
+    key = (func.__module__, job)
     if key in _STARTED:
         return _STARTED[key]
     helper = _SPARE.pop(func.__module__, None)
     if helper is None or helper.process.poll() is not None:
         helper = _spawn(func.__module__)
-    if helper is None or not helper.compile(func.__name__, signature):
+    if helper is None or not helper.compile(job):
         return None  # this process compiles the kernel itself
     _STARTED[key] = helper
     return helper

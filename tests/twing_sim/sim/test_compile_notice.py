@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -100,11 +101,11 @@ def test_the_helper_compiles_what_the_process_then_loads(tmp_path):
 
 SPARE_CHILD = """
 import json, numba
-from twing_sim.sim.cold_start import compile_pending, spawn_helper
+from twing_sim.sim.cold_start import compile_pending, job_bytes, spawn_helper
 import tiny_kernel as m
 spare = spawn_helper(m.twice)
 spare.cancel()  # no job after all: the child leaves, compiling nothing
-late = spare.compile("twice", (numba.float64,))  # its input is closed: refused
+late = spare.compile(job_bytes("twice", (numba.float64,)))  # its input is closed: refused
 ok = spare.wait(120.0)
 gone = spare.process.returncode
 again = spawn_helper(m.twice)  # the first one is gone: a new child
@@ -140,8 +141,8 @@ class _FakeHelper:
     def __init__(self):
         self.process = _FakeChild()
 
-    def compile(self, name, signature):
-        self.process.jobs.append((name, signature))
+    def compile(self, job):
+        self.process.jobs.append(pickle.loads(job))  # (name, signature)
         return True
 
     def cancel(self):
