@@ -50,7 +50,7 @@ from numba.experimental import structref
 from aero.kernel_cache import JIT, JIT_INNER
 from twing_sim.database.borrow import INNER, NO_NRT, field
 from twing_sim.database.record_box import RecordBox
-from twing_sim.database.simd import WIDTH, weighted_rows8, weighted_rows16
+from twing_sim.database.simd import WIDTH, weighted_rows8, weighted_rows12, weighted_rows16
 from twing_sim.database.structrefs import define_proxy
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "RATE_CASES", "AeroLoads", "AeroTables",
@@ -66,8 +66,9 @@ REGIMES = ("low", "high")
 # force xyz, moment xyz; [6:30] rate case k at 6 + 6k (force xyz, moment xyz); [30:30+np] rpm,
 # [30+np:30+2np] power; then control c, deflection j at 30 + 2np + 6 (c nd + j). The parts
 # every lookup reads lead, and both bracketing deflections of a control are adjacent. Rows
-# are padded with zeros to a multiple of 8 channels plus at least 4 (the lookup reads whole
-# 8-channel groups, 16 channels for a control's 12) and start on 64-byte cache lines.
+# are padded with zeros to a multiple of 8 channels (the lookup reads the leading parts in
+# whole 8-channel groups, a control's two deflections as their 12 channels) and start on
+# 64-byte cache lines.
 _C_PROP = 30
 _CHUNKS = 64  # work items of the parallel kernels (a constant: keeps them disk-cacheable)
 _COUNT_MAX = 48  # _locate counts nodes (no branches) on axes up to this length
@@ -309,7 +310,7 @@ def _accumulate(data, defl_axis, n_prop, scr, pt, defl, rpm, power):
     scr.sums[6:] holds the channel sums sum_k w_k row_k[c] over the 16 corners, 16 channels
     at a time (``simd.weighted_rows16``, ``weighted_rows8`` for a last 8; each channel's sum
     in corner order): the base, rate and propeller channels once, then per control the 12
-    channels of its two bracketing deflections (one 16-channel read); the rates,
+    channels of its two bracketing deflections (``weighted_rows12``); the rates,
     throttle_diff and deflection fractions weight those sums afterwards, once instead of at
     every corner (the same multilinear value).
     """
@@ -338,7 +339,7 @@ def _accumulate(data, defl_axis, n_prop, scr, pt, defl, rpm, power):
         j0, j1, fd, cd = _locate(defl[ci], defl_axis)  # j1 = j0 + 1: both in 12 channels
         clamped |= cd
         o = c_ctrl + 6 * (ci * nd + j0)
-        weighted_rows16(data, nodes, w, o, acc, 0)  # pyright: ignore[reportCallIssue]
+        weighted_rows12(data, nodes, w, o, acc, 0)  # pyright: ignore[reportCallIssue]
         a = 1.0 - fd
         f0 += a * acc[0] + fd * acc[6]
         f1 += a * acc[1] + fd * acc[7]
@@ -510,13 +511,13 @@ def _ro(a):
 
 
 def _padded_rows(parts, line_bytes: int = 64) -> np.ndarray:
-    """[(n_k, c)] -> one read-only (sum n_k, c') array of all parts' rows, zero-padded: c' is a
-    multiple of 8 >= c + 4 (the lookup's 8-channel reads of the base and its 16-channel reads
-    of a control stay inside a row), the first row on a cache-line boundary (c' x 8 bytes is
-    a whole number of lines: so are all rows)."""
+    """[(n_k, c)] -> one read-only (sum n_k, c') array of all parts' rows, zero-padded: c' is the
+    multiple of 8 >= c (the lookup's 8-channel reads of the leading parts stay inside a row),
+    the first row on a cache-line boundary (c' x 8 bytes is a whole number of lines: so are
+    all rows)."""
     c = parts[0].shape[1]
     n = sum(part.shape[0] for part in parts)
-    width = (c + 4 + WIDTH - 1) // WIDTH * WIDTH
+    width = (c + WIDTH - 1) // WIDTH * WIDTH
     buf = np.zeros(n * width + line_bytes // 8)
     skip = (-buf.ctypes.data % line_bytes) // 8
     rows = buf[skip:skip + n * width].reshape(n, width)

@@ -1,4 +1,4 @@
-"""twing_sim.database.simd.weighted_rows8/16 against the plain scalar loop they replace, and
+"""twing_sim.database.simd.weighted_rows8/12/16 against the plain scalar loop they replace, and
 the padded row layout of the aero tables that their 8-channel reads rely on."""
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from twing_sim.database.simd import (
     CORNERS,
     WIDTH,
     weighted_rows8,
+    weighted_rows12,
     weighted_rows16,
 )
 
@@ -21,11 +22,16 @@ def _call(data, nodes, w, col, acc, dst):
 
 
 @nb.njit
+def _call12(data, nodes, w, col, acc, dst):
+    weighted_rows12(data, nodes, w, col, acc, dst)
+
+
+@nb.njit
 def _call16(data, nodes, w, col, acc, dst):
     weighted_rows16(data, nodes, w, col, acc, dst)
 
 
-CALLS = {8: _call, 16: _call16}
+CALLS = {8: _call, 12: _call12, 16: _call16}
 
 
 def _scalar_reference(data, nodes, w, col, n=WIDTH):
@@ -80,6 +86,6 @@ def test_aero_tables_rows_padded_and_line_aligned(tmp_path):
     tab = AeroTables.load(path)
     channels = 30 + 2 * len(tab.propellers) + 6 * len(tab.controls) * tab.deflection_rad.size
     for d in tab.data.values():
-        assert d.shape[1] % WIDTH == 0 and d.shape[1] >= channels + 4
+        assert d.shape[1] % WIDTH == 0 and channels <= d.shape[1] < channels + WIDTH
         assert d.ctypes.data % 64 == 0 and d.flags.c_contiguous and not d.flags.writeable
         assert np.all(d[:, channels:] == 0.0)
