@@ -134,7 +134,7 @@ class Residual(NamedTuple):
 class ElementSolution(NamedTuple):
     """An element's solution: inflow angle, rad, resultant W, induced axial and tangential
     velocities at the blade, m/s, c_l, c_d, the vortex-ring flag, convergence, the last
-    dR/dphi (the next element's first step) and Prandtl's F."""
+    dR/dphi (the next element's first step), Prandtl's F and the residual evaluations."""
 
     phi_rad: float
     w_mps: float
@@ -146,6 +146,7 @@ class ElementSolution(NamedTuple):
     converged: bool
     slope: float
     loss_factor: float
+    evaluations: int
 
 
 class Conditions(NamedTuple):
@@ -191,8 +192,10 @@ class Outputs(NamedTuple):
     (N, 3); thrust, torque (N,)), the annulus-mean induced velocities (N, n_r), the
     vortex-ring fraction and convergence flag (N,); with ``store`` the element loads and
     induced velocities (N, n_r, n_psi) (else (1, 1, 1) placeholders); the shaft speed, match
-    flag and element-solve count (N,); the inflow angles (N, n_r, n_psi); the power-law
-    exponent ``k`` (N,), read as the first guess and written back."""
+    flag, disc-solve and residual-evaluation counts (N,); the inflow angles and last residual
+    slopes dR/dphi (N, n_r, n_psi); the absorbed power's power-law exponent ``k`` and slope
+    ``dpdw``, dP/domega in W s/rad (nan: none) (N,), read as the first guesses and written
+    back."""
 
     store: bool
     force: np.ndarray
@@ -210,8 +213,11 @@ class Outputs(NamedTuple):
     omega: np.ndarray
     match_ok: np.ndarray
     n_solves: np.ndarray
+    n_evals: np.ndarray
     phi: np.ndarray
+    slope: np.ndarray
     k: np.ndarray
+    dpdw: np.ndarray
 
 
 @nb.njit(**JIT, inline="always")
@@ -231,6 +237,19 @@ def _section(alpha, polar):
 
 
 @nb.njit(**JIT, inline="always")
+def _acos_exp(f):
+    """acos(exp(-f)) for the loss factor's exponent f: pi/2 where exp(-f) < 2^-57 (f > 40:
+    pi/2 to the last bit), the series pi/2 - y - y^3/6 - 3 y^5/40 of y = exp(-f) where
+    y < 3.4e-4 (f > 8: within one unit in the last place of ``math.acos``), else acos."""
+    if f > 40.0:
+        return 0.5 * math.pi
+    y = math.exp(-f)
+    if f > 8.0:
+        return 0.5 * math.pi - (y + y * y * y * (1.0 / 6.0 + 0.075 * y * y))
+    return math.acos(min(1.0, y))
+
+
+@nb.njit(**JIT, inline="always")
 def _loss_factor(disc, r, sphi):
     """Prandtl tip x hub loss F (Prandtl's approximation of Goldstein's solution) at radius
     r, m, and inflow-angle sine sphi."""
@@ -238,8 +257,8 @@ def _loss_factor(disc, r, sphi):
     s = max(abs(sphi), 1e-6)
     ftip = 0.5 * blades * (radius - r) / (r * s)
     fhub = 0.5 * blades * (r - hub_radius) / (hub_radius * s) if hub_radius > 0.0 else 50.0
-    f_t = 2.0 / math.pi * math.acos(min(1.0, math.exp(-ftip)))
-    f_h = 2.0 / math.pi * math.acos(min(1.0, math.exp(-fhub)))
+    f_t = 2.0 / math.pi * _acos_exp(ftip)
+    f_h = 2.0 / math.pi * _acos_exp(fhub)
     return max(f_t * f_h, 1e-4)
 
 
@@ -283,7 +302,7 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     v0 = math.sqrt(va * va + ut0 * ut0)
     phi0 = math.atan2(va, ut0)
     if v0 < 1e-12:
-        return ElementSolution(phi0, 0.0, 0.0, 0.0, 0.0, 0.0, False, True, 0.0, 1.0)
+        return ElementSolution(phi0, 0.0, 0.0, 0.0, 0.0, 0.0, False, True, 0.0, 1.0, 0)
     # residual at phi0 (no induced velocity): sigma c_l(beta - phi0) times the compressibility
     cl0, cd0 = _section(el.beta_rad - phi0, polar)
     mach0 = min(v0 * settings.inv_sound_spm, 0.9)
@@ -291,7 +310,7 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     if r0 == 0.0:
         comp0 = 1.0 / math.sqrt(1.0 - mach0 * mach0)
         return ElementSolution(phi0, v0, 0.0, 0.0, cl0 * comp0, cd0 * comp0, False, True, 0.0,
-                               1.0)
+                               1.0, 0)
     far = phi0 + (0.5 * math.pi - 1e-9 if r0 > 0.0 else -0.5 * math.pi + 1e-9)
     lo, flo = phi0, r0
     hi, fhi = far, 0.0
@@ -309,7 +328,9 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     ex = x
     w_res = cl = cd = f_loss = 0.0
     vrs = False
+    n_eval = 0
     for _ in range(100):
+        n_eval += 1
         ev = _element_residual(x, phi0, v0, el, polar, disc, settings)
         fx, w_res, cl, cd = ev.value, ev.w_mps, ev.cl, ev.cd
         vrs, f_loss = ev.vortex_ring, ev.loss_factor
@@ -354,7 +375,7 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     x = ex  # report the angle whose loads were evaluated
     w_ind = v0 * math.sin(x - phi0)
     return ElementSolution(x, w_res, w_ind * math.cos(x), w_ind * math.sin(x), cl, cd, vrs,
-                           converged, slope, f_loss)
+                           converged, slope, f_loss, n_eval)
 
 
 @nb.njit(**JIT_INNER_NO_NRT)
@@ -387,8 +408,9 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out, polar):
     without an atomic increment and decrement of their arrays). Writes the
     condition's totals (force, moment about the CG, thrust, torque), the disc-averaged
     induced velocities, and (if ``out.store``) the element loads into ``out``. Each
-    element's inflow angle is kept in ``out.phi``; with ``warm`` it seeds the next solve
-    (power matching), otherwise the neighbouring azimuth's answer does.
+    element's inflow angle and last residual slope are kept in ``out.phi`` and
+    ``out.slope``; with ``warm`` they seed the next solve (power matching), otherwise the
+    neighbouring azimuths' answers do.
     """
     e1, e2, e3, rel, sgn = rotor.e1, rotor.e2, rotor.e3, rotor.rel_m, rotor.sign
     r, dr, chord, beta, sigma = (rotor.r_m, rotor.dr_m, rotor.chord_m, rotor.beta_rad,
@@ -398,6 +420,7 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out, polar):
     disc = Disc(blades, radius, rotor.hub_radius_m)
     vel, omg, rho = cond.vel_mps, cond.rates_radps, cond.rho_kgpm3
     phi_store = out.phi
+    slope_store = out.slope
     n_r = r.shape[0]
     n_psi = cpsi.shape[0]
     vx, vy, vz = vel[i, 0], vel[i, 1], vel[i, 2]
@@ -418,6 +441,7 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out, polar):
     fx = fy = fz = mx = my = mz = 0.0
     t_sum = q_sum = 0.0
     n_vrs = 0
+    n_eval = 0
     all_conv = True
     for k in range(n_r):
         phi_prev = 1e9
@@ -446,8 +470,9 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out, polar):
             ipz = uz - va * e1[2]
             vip = math.sqrt(ipx * ipx + ipy * ipy + ipz * ipz)
             ut0 = omega * r[k] + vte
-            if warm:
+            if warm:  # the element's own last answer and slope (power matching)
                 guess = phi_store[i, k, j]
+                slope_prev = slope_store[i, k, j]
             elif j >= 2:  # smooth in azimuth: linear extrapolation from the two neighbours
                 guess = 2.0 * phi_store[i, k, j - 1] - phi_store[i, k, j - 2]
             elif j == 1:
@@ -465,6 +490,7 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out, polar):
             cl, cd, slope_prev, f_loss = sol.cl, sol.cd, sol.slope, sol.loss_factor
             phi_prev = phi
             phi_store[i, k, j] = phi
+            slope_store[i, k, j] = slope_prev
             sphi = math.sin(phi)
             cphi = math.cos(phi)
             qc = 0.5 * rho[i] * wres * wres * chord[k]
@@ -486,6 +512,7 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out, polar):
             # value at the blade (the momentum balance above uses the same F)
             v_acc += f_loss * sv
             vt_acc += f_loss * svt
+            n_eval += sol.evaluations
             if sol.vortex_ring:
                 n_vrs += 1
             if not sol.converged:
@@ -506,6 +533,7 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out, polar):
     out.thrust[i] = t_sum
     out.torque[i] = q_sum
     out.vrs_frac[i] = n_vrs / (n_r * n_psi)
+    out.n_evals[i] += n_eval
     out.converged[i] = all_conv
     return q_sum * omega
 
@@ -612,7 +640,8 @@ def solve_batch(cond, match, eng, rotor, sec, settings, out):
     Element solutions are warm-started from the previous iterate. ``out.n_solves`` counts
     the element solves per condition. ``out.k`` holds the first guess of the power-law
     exponent dln P/dln omega on entry (3: P ~ n^3 at fixed advance ratio) and the last
-    estimate on exit.
+    estimate on exit, and ``out.dpdw`` the first guess of dP/domega (nan: none) and the last
+    secant slope.
     """
     for i in nb.prange(cond.vel_mps.shape[0]):
         solve_rows(i, i + 1, cond, match, eng, rotor, sec, settings, out)
@@ -646,7 +675,9 @@ def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
         lo = match.omega_min_radps
         hi = match.omega_max_radps
         k = out.k[i]
-        slope = k * max(abs(p1), 1.0) / x1
+        slope = out.dpdw[i]  # a first guess (a coarser model's) or k |P| / omega
+        if not (slope == slope and slope != 0.0):
+            slope = k * max(abs(p1), 1.0) / x1
         x0 = -1.0
         p0 = 0.0
         ok = False
@@ -696,3 +727,4 @@ def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
             out.n_solves[i] += 1
         out.match_ok[i] = ok
         out.k[i] = k
+        out.dpdw[i] = slope

@@ -41,7 +41,7 @@ from aero.panel import (
     induced_velocity,
     rotated_normals,
 )
-from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
+from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared_all
 from aero.slipstream import (
     SlipstreamModel,
     development_factor,
@@ -436,10 +436,11 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
         steps = tuple(steps[k - 1] for k in rows[1:])
     k_flow = 1 + len(solved)
     cache = cache if cache is not None else SolveCache()
-    sols = [solve_shared(m, vel, throttle=tau[:, i], omega_body_radps=rates, cg_m=cg,
-                         density_kgpm3=cond.density_kgpm3, cache=cache.propellers,
-                         mirror_of=partner)
-            for i, (m, partner) in enumerate(zip(models, mirror_partners(models), strict=True))]
+    partners = mirror_partners(models)
+    throttles = [tau[:, i] for i in range(len(models))]
+    sols = solve_shared_all(models, [vel] * len(models), throttles, omega_body_radps=rates,
+                            cg_m=cg, density_kgpm3=cond.density_kgpm3, cache=cache.propellers,
+                            mirror_of=partners)
     slips = [P.slipstream_at(s, wing_distance(geometry, p), settings.slipstream_model)
              for s, p in zip(sols, props, strict=True)]
     edges = tuple(SlipstreamEdge(p.position_m[1], p.position_m[2], float(sl.edge_radius_m[0]))
@@ -461,11 +462,10 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
         # in the inflow that the first solution's vortex system induces there (one pass)
         gamma_1 = system.circulation(onset[:, :n_p])
         induced = wing_induced_inflow(system, gamma_1, geometry)
-        sols = [solve_shared(m, vel - induced[:, i], throttle=tau[:, i], omega_body_radps=rates,
-                             cg_m=cg, density_kgpm3=cond.density_kgpm3, cache=cache.propellers,
-                             mirror_of=partner)
-                for i, (m, partner) in enumerate(zip(models, mirror_partners(models),
-                                                     strict=True))]
+        sols = solve_shared_all(models, [vel - induced[:, i] for i in range(len(models))],
+                                throttles, omega_body_radps=rates, cg_m=cg,
+                                density_kgpm3=cond.density_kgpm3, cache=cache.propellers,
+                                mirror_of=partners)
         slips = [P.slipstream_at(s, wing_distance(geometry, p), settings.slipstream_model)
                  for s, p in zip(sols, props, strict=True)]
         onset = _blown_onset(vel, rates, arms, wet, frames, props, slips)

@@ -258,7 +258,8 @@ def solve(model: PropellerModel, velocity_body_mps, *, rpm=None, throttle=None,
         cg_m: moment reference and rate centre in body FRD, m.
         density_kgpm3: air density; the engine's power available is used as given.
         rpm_guess: first guess of the power-matched speed, rev/min. Without it a coarse
-            (8 x 6 element) power match supplies the guess and the power-law exponent.
+            (8 x 6 element) power match supplies the guess, the power-law exponent and the
+            slope of the absorbed power.
         store_elements: keep the (N, n_r, n_psi) element loads and induced velocities.
     """
     if (rpm is None) == (throttle is None):
@@ -283,8 +284,9 @@ def solve(model: PropellerModel, velocity_body_mps, *, rpm=None, throttle=None,
             coarse = _coarse_model(model)
             pre = _run_kernel(coarse, vel, omg, rho, cg_m, np.full(n, 5000.0 / _RPM_PER_RADPS),
                               tau, eng, False, k0.copy())
-            omega0, k0 = pre.omega, pre.k
-        out = _run_kernel(model, vel, omg, rho, cg_m, omega0, tau, eng, store_elements, k0)
+            omega0, k0, dpdw0 = pre.omega, pre.k, pre.dpdw
+        out = _run_kernel(model, vel, omg, rho, cg_m, omega0, tau, eng, store_elements, k0,
+                          dpdw0)
     omega = out.omega
     e1 = model.frame[0]
     rel = np.asarray(prop.position_m, float) - np.asarray(cg_m, float)
@@ -344,8 +346,10 @@ def _kernel_engine(eng: EngineCurve | None) -> bem_kernel.EngineTable:
 
 
 def _run_kernel(model: PropellerModel, vel, omg, rho, cg_m, omega0, tau, eng, store,
-                k0) -> bem_kernel.Outputs:
-    """One call of the compiled batch kernel; returns its output arrays."""
+                k0, dpdw0=None) -> bem_kernel.Outputs:
+    """One call of the compiled batch kernel; returns its output arrays. ``k0`` and ``dpdw0``
+    (default none: nan) are the power match's first guesses of the absorbed power's exponent
+    and slope (``bem_kernel.Outputs``)."""
     prop = model.propeller
     n = vel.shape[0]
     rotor, sec = _kernel_model(model)
@@ -365,7 +369,10 @@ def _run_kernel(model: PropellerModel, vel, omg, rho, cg_m, omega0, tau, eng, st
         vrs_frac=np.zeros(n), converged=np.zeros(n, dtype=np.bool_), dT=np.zeros(el_shape),
         dF=np.zeros(el_shape), v=np.zeros(el_shape), vt=np.zeros(el_shape),
         omega=np.zeros(n), match_ok=np.zeros(n, dtype=np.bool_),
-        n_solves=np.zeros(n, dtype=np.int64), phi=np.zeros((n, n_r, n_psi)), k=_w(k0))
+        n_solves=np.zeros(n, dtype=np.int64), n_evals=np.zeros(n, dtype=np.int64),
+        phi=np.zeros((n, n_r, n_psi)),
+        slope=np.zeros((n, n_r, n_psi)), k=_w(k0),
+        dpdw=np.full(n, np.nan) if dpdw0 is None else _w(dpdw0))
     batch_kernel()(cond, match, _kernel_engine(eng), rotor, sec, settings, out)
     return out
 

@@ -109,26 +109,37 @@ def _rotate(x: np.ndarray, e1: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> 
     return (x - along) * cos[:, None] + cross(e1, x) * sin[:, None] + along
 
 
-def solve_shared(model: PropellerModel, velocity_body_mps, *, throttle, omega_body_radps,
-                 cg_m, density_kgpm3=RHO0_KGPM3,
-                 cache: PropellerCache | None = None,
-                 mirror_of: PropellerModel | None = None) -> PropellerSolution:
-    """Power-matched solutions at N conditions through the canonical azimuth frame (module
-    docstring); arguments as ``aero.propeller.solve``, arrays (N, 3) and (N,). With
-    ``mirror_of`` (``mirror_partners``) each problem is solved as the mirror image of that
-    model's (inflow and rates mirrored, loads mirrored back), so the pair shares entries."""
+@dataclass(frozen=True, eq=False)
+class _Canonical:
+    """One propeller's N conditions as canonical problems (``solve_shared``): the model
+    whose problems they are (``own``, or its mirror partner), each row's key, the rotation
+    (cos, sin) back to the body frame, the disc-centre inflow (axial, in-plane), densities."""
+
+    own: PropellerModel
+    own_rel: np.ndarray
+    mirrored: bool
+    frame_e1: np.ndarray
+    keys: list
+    cos: np.ndarray
+    sin: np.ndarray
+    axial: np.ndarray
+    inplane: np.ndarray
+    rho: np.ndarray
+
+
+def _canonical(model: PropellerModel, velocity_body_mps, throttle, omega_body_radps, cg_m,
+               density_kgpm3, mirror_of: PropellerModel | None) -> _Canonical:
+    """The canonical problems (module docstring) of ``model`` at N conditions."""
     vel = np.atleast_2d(np.asarray(velocity_body_mps, dtype=float))
     n = vel.shape[0]
     omg = np.broadcast_to(np.asarray(omega_body_radps, dtype=float), (n, 3))
     tau = np.broadcast_to(np.asarray(throttle, dtype=float), (n,))
     rho = np.broadcast_to(np.asarray(density_kgpm3, dtype=float), (n,))
-    cache = cache if cache is not None else PropellerCache()
     rel = np.asarray(model.propeller.position_m, float) - np.asarray(cg_m, float)
     v_c = vel + cross(omg, rel)
     own, own_rel = model, rel
     if mirror_of is not None:  # the partner's problem: v_c, omega mirrored (omega axial)
         model, v_c, omg = mirror_of, v_c * _MIRROR, -omg * _MIRROR
-        rel = np.asarray(model.propeller.position_m, float) - np.asarray(cg_m, float)
     e1, e2, e3 = model.frame
     axial = v_c @ e1
     c2, c3 = v_c @ e2, v_c @ e3
@@ -139,26 +150,80 @@ def solve_shared(model: PropellerModel, velocity_body_mps, *, throttle, omega_bo
     key_arr = np.round(np.column_stack([axial, inplane, omg_c @ e1, omg_c @ e2, omg_c @ e3,
                                         tau, rho]), KEY_DECIMALS) + 0.0
     keys = [(model, *row) for row in key_arr.tolist()]  # models hash by identity
-    found = cache.lookup(list(dict.fromkeys(keys)))
-    todo = [k for k in dict.fromkeys(keys) if k not in found]
-    if todo:
-        rows = np.array([k[1:] for k in todo])
-        w = rows[:, 2:5] @ model.frame  # canonical omega and disc-centre velocity, body axes
-        vc = rows[:, :1] * e1 + rows[:, 1:2] * e2
-        sol = solve(model, vc - cross(w, rel), throttle=rows[:, 5], omega_body_radps=w,
-                    cg_m=cg_m, density_kgpm3=rows[:, 6])
-        hub = sol.moment_body_Nm - cross(rel, sol.force_body_N)
-        new = {k: (sol.force_body_N[j], hub[j], *(getattr(sol, s)[j] for s in _SCALARS))
-               for j, k in enumerate(todo)}
-        found.update(new)
-    cache.store(new if todo else {}, n - len(todo))
-    got = [found[k] for k in keys]
-    force = _rotate(np.array([g[0] for g in got]), e1, cos, sin)
-    hub = _rotate(np.array([g[1] for g in got]), e1, cos, sin)
-    if mirror_of is not None:
+    return _Canonical(own, own_rel, mirror_of is not None, e1, keys, cos, sin, axial, inplane,
+                      rho)
+
+
+def _solve_keys(todo: list, cg_m) -> dict:
+    """Entries (force, hub moment, ``_SCALARS``) of the canonical problems ``todo`` (keys of
+    one model): one batch solve."""
+    model = todo[0][0]
+    e1, e2 = model.frame[0], model.frame[1]
+    rel = np.asarray(model.propeller.position_m, float) - np.asarray(cg_m, float)
+    rows = np.array([k[1:] for k in todo])
+    w = rows[:, 2:5] @ model.frame  # canonical omega and disc-centre velocity, body axes
+    vc = rows[:, :1] * e1 + rows[:, 1:2] * e2
+    sol = solve(model, vc - cross(w, rel), throttle=rows[:, 5], omega_body_radps=w, cg_m=cg_m,
+                density_kgpm3=rows[:, 6])
+    hub = sol.moment_body_Nm - cross(rel, sol.force_body_N)
+    return {k: (sol.force_body_N[j], hub[j], *(getattr(sol, s)[j] for s in _SCALARS))
+            for j, k in enumerate(todo)}
+
+
+def _assemble(c: _Canonical, found: dict) -> PropellerSolution:
+    """``c``'s solution from the entries ``found`` of its keys: loads turned back to the body
+    frame (mirrored back for a borrowed problem), the moment about the CG."""
+    got = [found[k] for k in c.keys]
+    force = _rotate(np.array([g[0] for g in got]), c.frame_e1, c.cos, c.sin)
+    hub = _rotate(np.array([g[1] for g in got]), c.frame_e1, c.cos, c.sin)
+    if c.mirrored:
         force, hub = force * _MIRROR, -hub * _MIRROR
     scalars = {s: np.array([g[2 + j] for g in got]) for j, s in enumerate(_SCALARS)}
-    return PropellerSolution(model=own, force_body_N=force,
-                             moment_body_Nm=hub + cross(own_rel, force),
-                             axial_inflow_mps=axial, inplane_inflow_mps=inplane,
-                             density_kgpm3=np.array(rho), **scalars)
+    return PropellerSolution(model=c.own, force_body_N=force,
+                             moment_body_Nm=hub + cross(c.own_rel, force),
+                             axial_inflow_mps=c.axial, inplane_inflow_mps=c.inplane,
+                             density_kgpm3=np.array(c.rho), **scalars)
+
+
+def solve_shared(model: PropellerModel, velocity_body_mps, *, throttle, omega_body_radps,
+                 cg_m, density_kgpm3=RHO0_KGPM3,
+                 cache: PropellerCache | None = None,
+                 mirror_of: PropellerModel | None = None) -> PropellerSolution:
+    """Power-matched solutions at N conditions through the canonical azimuth frame (module
+    docstring); arguments as ``aero.propeller.solve``, arrays (N, 3) and (N,). With
+    ``mirror_of`` (``mirror_partners``) each problem is solved as the mirror image of that
+    model's (inflow and rates mirrored, loads mirrored back), so the pair shares entries."""
+    return solve_shared_all((model,), (velocity_body_mps,), (throttle,),
+                            omega_body_radps=omega_body_radps, cg_m=cg_m,
+                            density_kgpm3=density_kgpm3, cache=cache,
+                            mirror_of=(mirror_of,))[0]
+
+
+def solve_shared_all(models, velocities_body_mps, throttles, *, omega_body_radps, cg_m,
+                     density_kgpm3=RHO0_KGPM3, cache: PropellerCache | None = None,
+                     mirror_of=None) -> list[PropellerSolution]:
+    """``solve_shared`` of several propellers at the same N conditions (the rates, CG and
+    densities shared; a velocity (N, 3) and throttle (N,) each), their new canonical problems
+    solved in one batch per solving model (a mirror-image pair: one), each problem once.
+    The same values as one ``solve_shared`` per propeller.
+
+    Parameters: ``models`` the propellers' models; ``velocities_body_mps``, ``throttles``
+    one per model; ``mirror_of`` one partner (or None) per model (``mirror_partners``),
+    default none."""
+    cache = cache if cache is not None else PropellerCache()
+    partners = mirror_of if mirror_of is not None else (None,) * len(models)
+    canon = [_canonical(m, v, t, omega_body_radps, cg_m, density_kgpm3, p)
+             for m, v, t, p in zip(models, velocities_body_mps, throttles, partners,
+                                   strict=True)]
+    wanted = list(dict.fromkeys(k for c in canon for k in c.keys))
+    found = cache.lookup(wanted)
+    todo = [k for k in wanted if k not in found]
+    by_model: dict = {}
+    for k in todo:
+        by_model.setdefault(k[0], []).append(k)
+    new: dict = {}
+    for keys in by_model.values():
+        new.update(_solve_keys(keys, cg_m))
+    found.update(new)
+    cache.store(new, sum(len(c.keys) for c in canon) - len(todo))
+    return [_assemble(c, found) for c in canon]

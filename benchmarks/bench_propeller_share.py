@@ -3,9 +3,9 @@
 Solves ``--runs`` runs of ``--n`` conditions of an envelope in ``aero.database.solve_order``
 (each run from its offset, one ``SolveCache`` per run, as one build task) with
 ``aero.database.solve_task`` (one numba and one BLAS thread, as in a build), and counts what the
-propeller kernel does: its CPU time, its calls and its element solves (disc solves x
-elements: exact, unlike the times on a shared machine). The first condition is solved once
-before timing (compiling on a cold cache).
+propeller kernel does: its CPU time, its calls, its element solves (disc solves x elements)
+and their residual evaluations (``Outputs.n_evals``): counts exact, unlike the times on a
+shared machine. The first condition is solved once before timing (compiling on a cold cache).
 
     python benchmarks/bench_propeller_share.py [--envelope default] [--grid medium]
         [--n 100] [--offsets 1500,3000,4500]
@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     conditions = plan(env).conditions
     order, _ = D.solve_order(geometry, conditions)
     conditions = conditions[order]
-    counts = {"kernel_s": 0.0, "calls": 0, "elements": 0}
+    counts = {"kernel_s": 0.0, "calls": 0, "elements": 0, "evaluations": 0}
     inner = P._run_kernel
 
     def counted(model, *a):
@@ -60,12 +60,13 @@ def main(argv=None) -> int:
         counts["kernel_s"] += time.process_time() - t0
         counts["calls"] += 1
         counts["elements"] += int(out.n_solves.sum()) * model.n_radial * model.n_azimuth
+        counts["evaluations"] += int(out.n_evals.sum())
         return out
 
     P._run_kernel = counted
     axis = D.deflection_axis(geometry, settings)
     D.solve_task(D.Job("warm-up", geometry, settings, axis), conditions[:1])
-    counts.update(kernel_s=0.0, calls=0, elements=0)
+    counts.update(kernel_s=0.0, calls=0, elements=0, evaluations=0)
     cpu, n = 0.0, 0
     for start in (int(s) for s in args.offsets.split(",")):
         run = conditions[start:start + args.n]
@@ -76,7 +77,8 @@ def main(argv=None) -> int:
     figures = {"conditions": n, "cpu_ms_per_condition": round(cpu / n * 1e3, 2),
                "propeller_kernel_cpu_ms_per_condition": round(counts["kernel_s"] / n * 1e3, 2),
                "propeller_kernel_calls_per_condition": round(counts["calls"] / n, 2),
-               "element_solves_per_condition": round(counts["elements"] / n, 1)}
+               "element_solves_per_condition": round(counts["elements"] / n, 1),
+               "residual_evaluations_per_condition": round(counts["evaluations"] / n, 1)}
     print(f"Propellers' share: {args.envelope} envelope, {args.grid} grid, model {args.model}, "
           f"runs of {args.n} from {args.offsets} (solve order), one thread")
     width = max(len(k) for k in figures)

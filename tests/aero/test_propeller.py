@@ -268,6 +268,34 @@ def test_power_match_meets_the_engine_curve(twing):
     assert sol.power_W[0] < 0.0  # idle in a 25 m/s flow: windmilling drives the engine
 
 
+def test_windmilling_match_starts_from_the_coarse_slope(twing):
+    """At idle in a fast flow the absorbed power is negative and the power match steps on a
+    straight line; the coarse first-guess match's slope dP/domega (``Outputs.dpdw``) starts
+    it (k |P| / omega before, a fifth of the slope here): fewer disc solves, the same match
+    to its 1e-7 tolerance."""
+    prop = twing.aero.propellers[1]
+    model = P.discretise(prop)
+    vel = np.array([[45.0, 0.0, 2.0], [55.0, 1.0, -3.0], [40.0, 0.0, 8.0]])
+    n = vel.shape[0]
+    coarse = P._run_kernel(P._coarse_model(model), vel, np.zeros((n, 3)), np.full(n, 1.225),
+                           np.zeros(3), np.full(n, 5000.0 / 60.0 * 2.0 * np.pi),
+                           np.zeros(n), prop.engine, False, np.full(n, 3.0))
+    assert np.all(coarse.dpdw > 0.0)
+    runs = [P._run_kernel(model, vel, np.zeros((n, 3)), np.full(n, 1.225), np.zeros(3),
+                          coarse.omega, np.zeros(n), prop.engine, False, coarse.k, guess)
+            for guess in (None, coarse.dpdw)]
+    plain, seeded = runs
+    assert plain.match_ok.all() and seeded.match_ok.all()
+    assert np.all(seeded.torque * seeded.omega < 0.0)  # windmilling
+    assert np.all(seeded.n_solves < plain.n_solves)
+    assert np.all(seeded.n_evals < plain.n_evals)  # every disc solve evaluates each element
+    assert np.all(plain.n_evals >= plain.n_solves * model.n_radial * model.n_azimuth)
+    np.testing.assert_allclose(seeded.omega, plain.omega, rtol=1e-7)
+    np.testing.assert_allclose(seeded.thrust, plain.thrust, rtol=1e-6)
+    avail = prop.engine.power_available_W(seeded.omega * 60.0 / (2.0 * np.pi), 0.0)
+    np.testing.assert_allclose(seeded.torque * seeded.omega, avail, rtol=1e-6)
+
+
 def test_batch_equals_single_solutions(isolated):
     rng = np.random.default_rng(7)
     vel = rng.normal(0.0, 10.0, (5, 3))
@@ -292,6 +320,36 @@ def test_engine_interpolation_is_numpys_bit_for_bit():
     x = np.r_[rng.uniform(-1000.0, 10000.0, 2000), xp, np.nan, -np.inf, np.inf]
     got = np.array([bem_kernel.interp_scalar(v, xp, fp) for v in x])
     np.testing.assert_array_equal(got, np.interp(x, xp, fp))
+
+
+def _prandtl_reference(blades, radius, hub, r, sphi):
+    """Prandtl's tip x hub loss factor written out (McCormick 1967, Ch. 3), scalar math."""
+    import math  # noqa: PLC0415
+
+    s = max(abs(sphi), 1e-6)
+    f_tip = 2.0 / math.pi * math.acos(min(1.0, math.exp(-0.5 * blades * (radius - r) / (r * s))))
+    f_hub = 2.0 / math.pi * math.acos(min(1.0, math.exp(-0.5 * blades * (r - hub) / (hub * s))))
+    return max(f_tip * f_hub, 1e-4)
+
+
+def test_loss_factor_is_prandtls_closed_form():
+    """The kernel's ``_loss_factor`` (acos(exp(-f)) taken as pi/2 where the exponent f passes
+    40, where it is pi/2 to the last bit, and as its series pi/2 - y - y^3/6 - 3 y^5/40 in
+    y = exp(-f) where f > 8) equals Prandtl's closed form to a unit or two in the last place
+    at every radius and inflow angle, on every side of those cut-offs."""
+    from aero import bem_kernel  # noqa: PLC0415
+
+    disc = bem_kernel.Disc(2.0, 0.4, 0.04)
+    rs = np.linspace(0.041, 0.399, 41)
+    sphis = np.r_[-np.geomspace(1.0, 1e-7, 40), np.geomspace(1e-7, 1.0, 40)]
+    got = np.array([[bem_kernel._loss_factor(disc, r, s) for s in sphis] for r in rs])
+    ref = np.array([[_prandtl_reference(2.0, 0.4, 0.04, r, s) for s in sphis] for r in rs])
+    np.testing.assert_allclose(got, ref, rtol=5e-16, atol=0.0)
+    s = np.maximum(np.abs(sphis), 1e-6)
+    f_hub = 0.5 * 2.0 * (rs[:, None] - 0.04) / (0.04 * s)
+    f_tip = 0.5 * 2.0 * (0.4 - rs[:, None]) / (rs[:, None] * s)
+    for f in (f_hub, f_tip):  # every branch was taken
+        assert np.any(f > 40.0) and np.any((f > 8.0) & (f < 40.0)) and np.any(f < 8.0)
 
 
 def test_serial_kernel_is_the_parallel_one_bit_for_bit(twing, monkeypatch):

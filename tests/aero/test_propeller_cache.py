@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from aero import propeller as P
-from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared
+from aero.propeller_cache import PropellerCache, mirror_partners, solve_shared, solve_shared_all
 from twing_sim.vehicle.model import load_vehicle
 
 
@@ -118,3 +118,32 @@ def test_mirror_pair_shares_one_rotor():
     # and the borrowed loads are the port rotor's mirrored
     np.testing.assert_array_equal(borrowed.force_body_N, port.force_body_N * [1, -1, 1])
     np.testing.assert_array_equal(borrowed.rpm, port.rpm)
+
+
+def test_solving_the_pair_together_gives_each_propellers_own_solution():
+    """``solve_shared_all`` (both propellers' new problems in one batch, as ``solve_condition``
+    solves them) gives bit for bit what one ``solve_shared`` per propeller gives, and solves a
+    problem the two share (a mirrored pair at zero sideslip and roll and yaw rate) once."""
+    geom = load_vehicle("twing").aero
+    models = tuple(P.discretise(p, 8, 12) for p in geom.propellers)
+    partners = mirror_partners(models)
+    rng = np.random.default_rng(11)
+    vel = np.column_stack([rng.uniform(2, 30, 4), rng.normal(0, 8, 4), rng.normal(0, 8, 4)])
+    vel[0, 1] = 0.0  # the first row symmetric: no sideslip ...
+    rates = rng.normal(0, 0.3, (4, 3))
+    rates[0, [0, 2]] = 0.0  # ... nor roll or yaw rate
+    vels = [vel, vel + [0.0, 0.3, -0.2]]
+    vels[1][0] = vel[0]
+    taus = [np.full(4, 0.6), np.array([0.6, 0.5, 0.7, 0.4])]
+    alone = [solve_shared(m, v, throttle=t, omega_body_radps=rates, cg_m=geom.cg_m,
+                          mirror_of=p)
+             for m, v, t, p in zip(models, vels, taus, partners, strict=True)]
+    cache = PropellerCache()
+    both = solve_shared_all(models, vels, taus, omega_body_radps=rates, cg_m=geom.cg_m,
+                            cache=cache, mirror_of=partners)
+    for a, b in zip(alone, both, strict=True):
+        assert b.model is a.model
+        for name in ("force_body_N", "moment_body_Nm", "rpm", "power_W", "thrust_N",
+                     "v_axial_disc_mps", "n_solves"):
+            np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+    assert cache.misses == 7 and cache.hits == 1  # the symmetric row's problem solved once
