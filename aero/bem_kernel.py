@@ -132,11 +132,14 @@ class Residual(NamedTuple):
 
 
 class ElementSolution(NamedTuple):
-    """An element's solution: inflow angle, rad, resultant W, induced axial and tangential
-    velocities at the blade, m/s, c_l, c_d, the vortex-ring flag, convergence, the last
-    dR/dphi (the next element's first step), Prandtl's F and the residual evaluations."""
+    """An element's solution: inflow angle, rad, its sine and cosine, resultant W, induced
+    axial and tangential velocities at the blade, m/s, c_l, c_d, the vortex-ring flag,
+    convergence, the last dR/dphi (the next element's first step), Prandtl's F and the
+    residual evaluations."""
 
     phi_rad: float
+    sin_phi: float
+    cos_phi: float
     w_mps: float
     v_axial_mps: float
     v_tangential_mps: float
@@ -263,6 +266,16 @@ def _loss_factor(disc, r, sphi):
 
 
 @nb.njit(**JIT, inline="always")
+def _coefficients(alpha, w_mps, polar, settings):
+    """(c_l, c_d) of ``polar`` at angle of attack alpha, rad, with the Prandtl-Glauert factor
+    of the resultant W (Mach number capped at 0.9)."""
+    cl, cd = _section(alpha, polar)
+    mach = min(w_mps * settings.inv_sound_spm, 0.9)
+    comp = 1.0 / math.sqrt(1.0 - mach * mach)
+    return cl * comp, cd * comp
+
+
+@nb.njit(**JIT, inline="always")
 def _element_residual(phi, phi0, v0, el, polar, disc, settings):
     """Normalised residual sigma c_l W/V_0 - 4 F (U_m/W)(w/V_0) of element ``el`` at inflow
     angle phi (its undisturbed angle phi0 and speed v0)."""
@@ -273,11 +286,7 @@ def _element_residual(phi, phi0, v0, el, polar, disc, settings):
     sphi = math.sin(phi)
     cphi = math.cos(phi)
     v_ax = v0 * sw * cphi
-    cl, cd = _section(el.beta_rad - phi, polar)
-    mach = min(w_res * settings.inv_sound_spm, 0.9)
-    comp = 1.0 / math.sqrt(1.0 - mach * mach)
-    cl *= comp
-    cd *= comp
+    cl, cd = _coefficients(el.beta_rad - phi, w_res, polar, settings)
     f = _loss_factor(disc, el.r_m, sphi)
     uax, vrs = axial_flux_velocity(v_ax, el.va_mps, settings.vrs_g)
     um = math.sqrt(uax * uax + el.vip_mps * el.vip_mps)
@@ -296,21 +305,26 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     exists. ``phi_guess`` (the neighbouring element's or previous iterate's answer) starts
     the search and ``slope_guess`` (its dR/dphi) gives the first Newton-like step; the
     bracket is kept throughout, and a step that leaves it or does not halve |R| falls back
-    to regula falsi (Illinois) or bisection. Returns an ``ElementSolution``.
+    to regula falsi (Illinois) or bisection. Converged where a secant step through the last
+    two evaluations is below 1e-8 rad: its end is the root to ~|step| |last step| R''/R'
+    (~1e-12 rad), where W and F (smooth in phi) are extrapolated linearly from the two and
+    c_l, c_d looked up; or where a step is below 1e-12 rad or the bracket below 1e-13 rad (the
+    loads of that evaluation). Returns an ``ElementSolution``.
     """
     va, ut0 = el.va_mps, el.ut0_mps
     v0 = math.sqrt(va * va + ut0 * ut0)
     phi0 = math.atan2(va, ut0)
     if v0 < 1e-12:
-        return ElementSolution(phi0, 0.0, 0.0, 0.0, 0.0, 0.0, False, True, 0.0, 1.0, 0)
+        return ElementSolution(phi0, math.sin(phi0), math.cos(phi0), 0.0, 0.0, 0.0, 0.0, 0.0,
+                               False, True, 0.0, 1.0, 0)
     # residual at phi0 (no induced velocity): sigma c_l(beta - phi0) times the compressibility
     cl0, cd0 = _section(el.beta_rad - phi0, polar)
     mach0 = min(v0 * settings.inv_sound_spm, 0.9)
     r0 = el.sigma * cl0 / math.sqrt(1.0 - mach0 * mach0)
     if r0 == 0.0:
         comp0 = 1.0 / math.sqrt(1.0 - mach0 * mach0)
-        return ElementSolution(phi0, v0, 0.0, 0.0, cl0 * comp0, cd0 * comp0, False, True, 0.0,
-                               1.0, 0)
+        return ElementSolution(phi0, va / v0, ut0 / v0, v0, 0.0, 0.0, cl0 * comp0, cd0 * comp0,
+                               False, True, 0.0, 1.0, 0)
     far = phi0 + (0.5 * math.pi - 1e-9 if r0 > 0.0 else -0.5 * math.pi + 1e-9)
     lo, flo = phi0, r0
     hi, fhi = far, 0.0
@@ -327,6 +341,7 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     # outputs of the last evaluation, reused when the final step is below tolerance
     ex = x
     w_res = cl = cd = f_loss = 0.0
+    w_prev = f_prev = 0.0  # the previous evaluation's W and F (at xp)
     vrs = False
     n_eval = 0
     for _ in range(100):
@@ -352,10 +367,20 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
         if abs(hi - lo) < 1e-13:
             converged = True
             break
+        secant = False
         if xp != x and fp != fx and not (xp == phi0 and slope != 0.0):
             slope = (fx - fp) / (x - xp)
+            secant = n_eval >= 2  # through this solve's last two evaluations
         xn = x - fx / slope if slope != 0.0 else x
         inside = min(lo, hi) < xn < max(lo, hi)
+        if secant and inside and abs(xn - x) < 1e-8:
+            t = (xn - x) / (x - xp)
+            w_res += (w_res - w_prev) * t
+            f_loss += (f_loss - f_prev) * t
+            cl, cd = _coefficients(el.beta_rad - xn, w_res, polar, settings)
+            ex = xn
+            converged = True
+            break
         if abs(xn - x) < 1e-12 and inside:
             # the next secant step is below 1e-12 rad: converged at x (loads from this
             # evaluation; their error is below 1e-11 relative)
@@ -371,11 +396,14 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
                     (xn - lo) * (hi - lo) <= 0.0) else xn
         f_last = abs(fx)
         xp, fp = x, fx
+        w_prev, f_prev = w_res, f_loss
         x = xn
-    x = ex  # report the angle whose loads were evaluated
-    w_ind = v0 * math.sin(x - phi0)
-    return ElementSolution(x, w_res, w_ind * math.cos(x), w_ind * math.sin(x), cl, cd, vrs,
-                           converged, slope, f_loss, n_eval)
+    x = ex  # report the angle whose loads these are
+    sx = math.sin(x)
+    cx = math.cos(x)
+    w_ind = sx * ut0 - cx * va  # V_0 sin(phi - phi0), cos phi0 = U_t0/V_0, sin phi0 = V_a/V_0
+    return ElementSolution(x, sx, cx, w_res, w_ind * cx, w_ind * sx, cl, cd, vrs, converged,
+                           slope, f_loss, n_eval)
 
 
 @nb.njit(**JIT_INNER_NO_NRT)
@@ -491,8 +519,7 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out, polar):
             phi_prev = phi
             phi_store[i, k, j] = phi
             slope_store[i, k, j] = slope_prev
-            sphi = math.sin(phi)
-            cphi = math.cos(phi)
+            sphi, cphi = sol.sin_phi, sol.cos_phi
             qc = 0.5 * rho[i] * wres * wres * chord[k]
             dT = qc * (cl * cphi - cd * sphi)  # per blade per unit radius
             dF = qc * (cl * sphi + cd * cphi)

@@ -94,10 +94,12 @@ def test_axial_inflow_reproduces_the_non_azimuthal_solution(name, twing):
     v_axial = np.array([0.0, 3.0, 8.0, 15.0]) * (rpm / 5325.0)
     full = P.solve(model, np.c_[v_axial, 0 * v_axial, 0 * v_axial], rpm=rpm)
     ref = P.solve_axial(model, v_axial, rpm)  # independent vectorised bisection solver
-    np.testing.assert_allclose(full.thrust_N, ref.thrust_N, rtol=1e-9)
-    np.testing.assert_allclose(full.torque_Nm, ref.torque_Nm, rtol=1e-9)
+    # both converge far below these (2026-12-21: 1e-13 and 2e-13 relative, 1.2e-11 m/s): the
+    # element solve's last secant step is below 1e-8 rad and its loads are taken at its end
+    np.testing.assert_allclose(full.thrust_N, ref.thrust_N, rtol=1e-11)
+    np.testing.assert_allclose(full.torque_Nm, ref.torque_Nm, rtol=1e-11)
     np.testing.assert_allclose(full.v_axial_disc_mps, ref.loss_factor * ref.v_axial_mps,
-                               rtol=1e-8, atol=1e-9)
+                               rtol=1e-9, atol=1e-10)
     # axisymmetric: no side force or hub moment
     np.testing.assert_allclose(full.force_body_N[:, 1:], 0.0, atol=1e-9 * full.thrust_N.max())
 
