@@ -277,7 +277,7 @@ def solve(model: PropellerModel, velocity_body_mps, *, rpm=None, throttle=None,
         if eng is None:
             raise ValueError(f"propeller {prop.name!r} has no engine curve: give rpm= instead")
         tau = _as_batch(throttle, n)
-        k0 = np.full(n, 3.0)
+        k0, dpdw0 = np.full(n, 3.0), None
         if rpm_guess is not None:
             omega0 = _as_batch(rpm_guess, n) / _RPM_PER_RADPS
         else:

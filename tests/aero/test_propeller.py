@@ -298,6 +298,20 @@ def test_windmilling_match_starts_from_the_coarse_slope(twing):
     np.testing.assert_allclose(seeded.torque * seeded.omega, avail, rtol=1e-6)
 
 
+def test_power_match_from_a_given_rpm_guess(twing):
+    """``rpm_guess`` starts the match there instead of a coarse match's answer (and the
+    default exponent and slope): the same operating point, to the match's 1e-7 tolerance."""
+    model = P.discretise(twing.aero.propellers[1])
+    vel = np.array([[0.0, 0.0, 6.1], [25.0, 0.0, 2.0], [45.0, 0.0, 2.0]])
+    tau = np.array([0.57, 0.35, 0.0])
+    ref = P.solve(model, vel, throttle=tau)
+    for guess in (ref.rpm * 1.05, np.full(3, 4000.0)):
+        sol = P.solve(model, vel, throttle=tau, rpm_guess=guess)
+        assert sol.converged.all()
+        np.testing.assert_allclose(sol.rpm, ref.rpm, rtol=1e-6)
+        np.testing.assert_allclose(sol.thrust_N, ref.thrust_N, rtol=1e-5, atol=1e-6)
+
+
 def test_batch_equals_single_solutions(isolated):
     rng = np.random.default_rng(7)
     vel = rng.normal(0.0, 10.0, (5, 3))
