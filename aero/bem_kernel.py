@@ -317,14 +317,12 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     if v0 < 1e-12:
         return ElementSolution(phi0, math.sin(phi0), math.cos(phi0), 0.0, 0.0, 0.0, 0.0, 0.0,
                                False, True, 0.0, 1.0, 0)
-    # residual at phi0 (no induced velocity): sigma c_l(beta - phi0) times the compressibility
-    cl0, cd0 = _section(el.beta_rad - phi0, polar)
-    mach0 = min(v0 * settings.inv_sound_spm, 0.9)
-    r0 = el.sigma * cl0 / math.sqrt(1.0 - mach0 * mach0)
+    # residual at phi0 (no induced velocity, W = V_0): sigma c_l(beta - phi0), compressible
+    cl0, cd0 = _coefficients(el.beta_rad - phi0, v0, polar, settings)
+    r0 = el.sigma * cl0
     if r0 == 0.0:
-        comp0 = 1.0 / math.sqrt(1.0 - mach0 * mach0)
-        return ElementSolution(phi0, va / v0, ut0 / v0, v0, 0.0, 0.0, cl0 * comp0, cd0 * comp0,
-                               False, True, 0.0, 1.0, 0)
+        return ElementSolution(phi0, va / v0, ut0 / v0, v0, 0.0, 0.0, cl0, cd0, False, True,
+                               0.0, 1.0, 0)
     far = phi0 + (0.5 * math.pi - 1e-9 if r0 > 0.0 else -0.5 * math.pi + 1e-9)
     lo, flo = phi0, r0
     hi, fhi = far, 0.0
