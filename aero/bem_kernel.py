@@ -734,7 +734,11 @@ def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
             if x0 > 0.0 and x0 != x1:
                 if p0 > 0.0 and p1 > 0.0:
                     k = math.log(p1 / p0) / math.log(x1 / x0)
-                    k = min(max(k, 0.5), 8.0)
+                    # the power law through both solves (a secant step); the cap keeps
+                    # (omega/omega1)^k finite over the bracket (300^64 ~ 1e158); near zero
+                    # absorbed power k passes 8, which an earlier cap there made a slow
+                    # linear iteration of 5-17 disc solves
+                    k = min(max(k, 0.5), 64.0)
                 slope = (p1 - p0) / (x1 - x0)
             x2 = _predict_speed(PowerModel(x1, p1, k, slope), tau, lo, hi, eng)
             if have_lo and have_hi and (abs(f1) > 0.5 * f_prev or not (lo < x2 < hi)):

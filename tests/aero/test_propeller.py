@@ -298,6 +298,28 @@ def test_windmilling_match_starts_from_the_coarse_slope(twing):
     np.testing.assert_allclose(seeded.torque * seeded.omega, avail, rtol=1e-6)
 
 
+def test_steep_power_curve_matches_in_few_disc_solves(twing):
+    """Near the advance ratio of zero absorbed power (low throttle, fast axial flow) the
+    power grows as omega^k with k well above 8; the match's power law takes the exponent
+    through its last two solves as it is (it was clamped at 8, which made each step fall
+    short: 5-10 disc solves here): superlinear again, at most 4 disc solves, on the engine
+    curve to the match's 1e-7 tolerance."""
+    prop = twing.aero.propellers[1]
+    model = P.discretise(prop)
+    e1 = model.frame[0]
+    vel = np.outer([25.0, 30.0, 45.0, 55.0], e1)
+    sol = P.solve(model, vel, throttle=0.15)
+    assert sol.converged.all()
+    assert np.all(sol.n_solves <= 4)
+    avail = prop.engine.power_available_W(sol.rpm, 0.15)
+    np.testing.assert_allclose(sol.power_W, avail, rtol=1.1e-7)
+    # the local exponent d ln P / d ln omega there, from two fixed-speed solves
+    hi = P.solve(model, vel, rpm=sol.rpm * 1.001)
+    lo = P.solve(model, vel, rpm=sol.rpm / 1.001)
+    k = np.log(hi.power_W / lo.power_W) / np.log(1.001 ** 2)
+    assert np.all(k > 8.0)
+
+
 def test_power_match_from_a_given_rpm_guess(twing):
     """``rpm_guess`` starts the match there instead of a coarse match's answer (and the
     default exponent and slope): the same operating point, to the match's 1e-7 tolerance."""

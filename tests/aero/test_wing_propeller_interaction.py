@@ -121,14 +121,23 @@ def test_paper_model_is_the_unchanged_method_without_propellers():
 
 def test_paper_model_reproduces_the_published_method_with_propellers(twing):
     # the twing in cruise (30 m/s, 7.3 deg, throttle 0.137, coarse grid): the loads of the code
-    # before CaseSettings.model existed (main at cbaa8d5), the same bits there and here
+    # before CaseSettings.model existed (main at cbaa8d5), to the power match's tolerance (its
+    # 1e-7 on the power; solver 0.4.3's match, no longer clamping the power law's exponent at
+    # 8, stops elsewhere inside it: 7e-8 relative here) ...
     r = solve_condition(twing.aero, FlightCondition(30.0, math.radians(7.3), 0.0, 0.137),
                         CaseSettings(grid="coarse", model="paper"))
     np.testing.assert_allclose(r.viscous_force_N[0, [0, 2]],
-                               [32.31060034287073, -261.38196401828725], rtol=1e-12)
-    np.testing.assert_allclose(r.viscous_moment_Nm[0, 1], 6.074239074024972, rtol=1e-12)
+                               [32.31060034287073, -261.38196401828725], rtol=2e-7)
+    np.testing.assert_allclose(r.viscous_moment_Nm[0, 1], 6.074239074024972, rtol=2e-7)
     np.testing.assert_allclose(r.propeller_force_N[0, [0, 2]],
-                               [16.422754823771342, -2.5545619347795516], rtol=1e-12)
+                               [16.422754823771342, -2.5545619347795516], rtol=2e-7)
+    # ... and solver 0.4.3's own values to the last bits (any change of the paper's model
+    # shows here)
+    np.testing.assert_allclose(r.viscous_force_N[0, [0, 2]],
+                               [32.31060271695181, -261.3819645046861], rtol=1e-12)
+    np.testing.assert_allclose(r.viscous_moment_Nm[0, 1], 6.074239040261951, rtol=1e-12)
+    np.testing.assert_allclose(r.propeller_force_N[0, [0, 2]],
+                               [16.422757199189764, -2.5545619906452415], rtol=1e-12)
     d = solve_condition(twing.aero, FlightCondition(30.0, math.radians(7.3), 0.0, 0.137),
                         CaseSettings(grid="coarse"))
     assert d.propeller_force_N[0, 2] < r.propeller_force_N[0, 2]  # more normal force (up)
