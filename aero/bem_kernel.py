@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from aero.kernel_cache import JIT, JIT_INNER, JIT_INNER_NO_NRT
+from aero.kernel_cache import JIT, JIT_INNER, JIT_INNER_NO_NRT, NUMPY_ERRORS
 from aero.vortex_ring import axial_flux_velocity
 
 _RPM_PER_RADPS = 60.0 / (2.0 * math.pi)
@@ -223,7 +223,7 @@ class Outputs(NamedTuple):
     dpdw: np.ndarray
 
 
-@nb.njit(**JIT, inline="always")
+@nb.njit(**JIT, **NUMPY_ERRORS, inline="always")
 def _section(alpha, polar):
     """(c_l, c_d) of ``polar`` by linear lookup on its uniform alpha grid starting at
     alpha0 (= -pi), wrapped to [-pi, pi)."""
@@ -239,7 +239,7 @@ def _section(alpha, polar):
     return (1.0 - w) * cl_row[i] + w * cl_row[i + 1], (1.0 - w) * cd_row[i] + w * cd_row[i + 1]
 
 
-@nb.njit(**JIT, inline="always")
+@nb.njit(**JIT, **NUMPY_ERRORS, inline="always")
 def _acos_exp(f):
     """acos(exp(-f)) for the loss factor's exponent f: pi/2 where exp(-f) < 2^-57 (f > 40:
     pi/2 to the last bit), the series pi/2 - y - y^3/6 - 3 y^5/40 of y = exp(-f) where
@@ -252,7 +252,7 @@ def _acos_exp(f):
     return math.acos(min(1.0, y))
 
 
-@nb.njit(**JIT, inline="always")
+@nb.njit(**JIT, **NUMPY_ERRORS, inline="always")
 def _loss_factor(disc, r, sphi):
     """Prandtl tip x hub loss F (Prandtl's approximation of Goldstein's solution) at radius
     r, m, and inflow-angle sine sphi."""
@@ -265,7 +265,7 @@ def _loss_factor(disc, r, sphi):
     return max(f_t * f_h, 1e-4)
 
 
-@nb.njit(**JIT, inline="always")
+@nb.njit(**JIT, **NUMPY_ERRORS, inline="always")
 def _coefficients(alpha, w_mps, polar, settings):
     """(c_l, c_d) of ``polar`` at angle of attack alpha, rad, with the Prandtl-Glauert factor
     of the resultant W (Mach number capped at 0.9)."""
@@ -275,7 +275,7 @@ def _coefficients(alpha, w_mps, polar, settings):
     return cl * comp, cd * comp
 
 
-@nb.njit(**JIT, inline="always")
+@nb.njit(**JIT, **NUMPY_ERRORS, inline="always")
 def _element_residual(phi, phi0, v0, el, polar, disc, settings):
     """Normalised residual sigma c_l W/V_0 - 4 F (U_m/W)(w/V_0) of element ``el`` at inflow
     angle phi (its undisturbed angle phi0 and speed v0)."""
@@ -294,7 +294,7 @@ def _element_residual(phi, phi0, v0, el, polar, disc, settings):
     return Residual(res, w_res, cl, cd, vrs, f)
 
 
-@nb.njit(**JIT_INNER_NO_NRT)
+@nb.njit(**JIT_INNER_NO_NRT, **NUMPY_ERRORS)
 def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
     """Safeguarded secant on the inflow angle phi of element ``el`` over the branch where
     W > 0.
@@ -404,7 +404,7 @@ def _solve_element(el, polar, disc, settings, phi_guess, slope_guess):
                            slope, f_loss, n_eval)
 
 
-@nb.njit(**JIT_INNER_NO_NRT)
+@nb.njit(**JIT_INNER_NO_NRT, **NUMPY_ERRORS)
 def _row_at_reynolds(re, re_tab, table, out):
     """Interpolate a (n_re, n_alpha) table linearly in log10(Re), clamped, into ``out``
     (n_alpha,)."""
@@ -423,7 +423,7 @@ def _row_at_reynolds(re, re_tab, table, out):
         out[k] = (1.0 - w) * table[j, k] + w * table[j + 1, k]
 
 
-@nb.njit(**JIT_INNER_NO_NRT)
+@nb.njit(**JIT_INNER_NO_NRT, **NUMPY_ERRORS)
 def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out, polar):
     """Solve every element of condition i of ``cond`` at shaft speed omega (rad/s); return
     power, W.
@@ -563,7 +563,7 @@ def _solve_condition(i, omega, warm, cond, rotor, sec, settings, out, polar):
     return q_sum * omega
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT, **NUMPY_ERRORS)
 def interp_scalar(x, xp, fp):
     """``np.interp(x, xp, fp)`` of one float x, by numpy's own operations and edge cases
     (numpy's ``arr_interp``, as numba's ``np.interp`` follows it: the same bits), without
@@ -590,14 +590,14 @@ def interp_scalar(x, xp, fp):
     return out
 
 
-@nb.njit(**JIT_INNER)
+@nb.njit(**JIT_INNER, **NUMPY_ERRORS)
 def _engine_power(rpm, tau, eng):
     """Power available P_idle + tau (P_full - P_idle) of ``eng`` at rpm and throttle tau, W."""
     idle = interp_scalar(rpm, eng.rpm, eng.idle_W)
     return idle + tau * (interp_scalar(rpm, eng.rpm, eng.full_W) - idle)
 
 
-@nb.njit(**JIT_INNER)
+@nb.njit(**JIT_INNER, **NUMPY_ERRORS)
 def _engine_slope(rpm, tau, eng):
     """dP_avail/d(rpm) of the piecewise-linear engine curve, W per rev/min."""
     eng_rpm, eng_full, eng_idle = eng.rpm, eng.full_W, eng.idle_W
@@ -613,7 +613,7 @@ def _engine_slope(rpm, tau, eng):
     return s_idle + tau * (s_full - s_idle)
 
 
-@nb.njit(**JIT_INNER)
+@nb.njit(**JIT_INNER, **NUMPY_ERRORS)
 def _predict_speed(model, tau, lo, hi, eng):
     """Shaft speed where ``model`` (a ``PowerModel``) of the absorbed power meets the engine
     curve ``eng`` at throttle tau.
@@ -650,7 +650,7 @@ def _predict_speed(model, tau, lo, hi, eng):
     return x
 
 
-@nb.njit(**JIT, parallel=True)
+@nb.njit(**JIT, **NUMPY_ERRORS, parallel=True)
 def solve_batch(cond, match, eng, rotor, sec, settings, out):
     """Solve the N conditions ``cond`` of ``rotor`` in parallel into ``out``, at fixed shaft
     speed or power-matched (``match``, a ``PowerMatch``, to the engine ``eng``).
@@ -679,7 +679,7 @@ def solve_batch_serial(cond, match, eng, rotor, sec, settings, out):
     solve_rows(0, cond.vel_mps.shape[0], cond, match, eng, rotor, sec, settings, out)
 
 
-@nb.njit(**JIT)
+@nb.njit(**JIT, **NUMPY_ERRORS)
 def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
     """Conditions start..stop-1 of ``solve_batch`` on the calling thread (its arguments),
     each on its own: the body of its parallel loop (kept out of it: numba 0.68 loses writes
