@@ -663,10 +663,10 @@ def solve_batch(cond, match, eng, rotor, sec, settings, out):
     kept bracketed (f = P_absorbed - P_avail < 0 at lo, > 0 at hi, so the operating point
     found is a stable one) and a model step outside the bracket is replaced by bisection.
     Element solutions are warm-started from the previous iterate. ``out.n_solves`` counts
-    the element solves per condition. ``out.k`` holds the first guess of the power-law
-    exponent dln P/dln omega on entry (3: P ~ n^3 at fixed advance ratio) and the last
-    estimate on exit, and ``out.dpdw`` the first guess of dP/domega (nan: none) and the last
-    secant slope.
+    the disc solves per condition (``out.n_evals`` their residual evaluations). ``out.k``
+    holds the first guess of the power-law exponent dln P/dln omega on entry (3: P ~ n^3
+    at fixed advance ratio) and the last estimate on exit, and ``out.dpdw`` the first guess
+    of dP/domega (nan: none) and the last secant slope.
     """
     for i in nb.prange(cond.vel_mps.shape[0]):
         solve_rows(i, i + 1, cond, match, eng, rotor, sec, settings, out)

@@ -16,8 +16,7 @@ import hashlib
 from pathlib import Path
 
 __all__ = ["JIT", "JIT_INNER", "JIT_INNER_NO_NRT", "JIT_NO_NRT", "NUMPY_ERRORS", "PACKAGES",
-           "compile_pending",
-           "dependency_files", "dependency_stamp"]
+           "compile_pending", "dependency_files", "dependency_stamp"]
 
 #: numba options of every compiled function of the project (``@numba.njit(**JIT, ...)``):
 #: cached on disk, and without the C-callable wrapper numba otherwise compiles into each
@@ -40,7 +39,7 @@ JIT_INNER_NO_NRT: dict = {**JIT_INNER, "_nrt": False}
 #: numba's "numpy" error model, added to one of the above: a float division by zero gives
 #: IEEE inf or nan instead of the divisor test and ZeroDivisionError of its default ("python")
 #: model. For kernels whose divisors are guarded or nonzero by construction and whose callers
-#: check that the results are finite (the blade-element kernel, ``aero.bem_kernel``: 0.97-0.98x
+#: check that the results are finite (the blade-element kernel, ``aero.bem_kernel``: 0.95-0.98x
 #: its time, the same bits); the plant's kernels keep the default.
 NUMPY_ERRORS: dict = {"error_model": "numpy"}
 
