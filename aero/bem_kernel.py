@@ -690,7 +690,9 @@ def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
     for i in range(start, stop):
         rpm_per_rad = _RPM_PER_RADPS
         x1 = cond.omega_radps[i]
-        p1 = _solve_condition(i, x1, False, cond, rotor, sec, settings, out, polar)
+        # ``warm`` as np.bool_, not a literal: numba compiles a function once more for each
+        # literal value it is called with (the element loop twice, ~1 s of a fresh compile)
+        p1 = _solve_condition(i, x1, np.bool_(False), cond, rotor, sec, settings, out, polar)
         out.omega[i] = x1
         out.match_ok[i] = True
         out.n_solves[i] = 1
@@ -751,7 +753,8 @@ def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
             f_prev = abs(f1)
             x0, p0 = x1, p1
             x1 = x2
-            p1 = _solve_condition(i, x1, True, cond, rotor, sec, settings, out, polar)
+            p1 = _solve_condition(i, x1, np.bool_(True), cond, rotor, sec, settings, out,
+                                  polar)
             out.omega[i] = x1
             out.n_solves[i] += 1
         out.match_ok[i] = ok

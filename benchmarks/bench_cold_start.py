@@ -138,7 +138,7 @@ except (ImportError, AttributeError):  # no helper module (another checkout): no
     _helper = None
 """
 _CHILD_TAIL = """
-def _compile_figures(buffer, project=("twing_sim", "controllers", "scenarios")):
+def _compile_figures(buffer, project=("aero", "twing_sim", "controllers", "scenarios")):
     stack, seen, out = [], set(), {"compiles": 0, "compile_s": 0.0, "repeats": [],
                                    "repeat_s": 0.0}
     for ts, e in buffer:
