@@ -49,7 +49,7 @@ import numpy as np
 
 import aero
 from aero import bem_kernel, panel
-from aero.cases import CaseSettings, FlightCondition, SolveCache, solve_condition
+from aero.cases import CaseSettings, FlightCondition, SolveCache, reference_edges, solve_condition
 from aero.envelope import (
     RATE_CASES,
     REGIMES,
@@ -64,8 +64,9 @@ from aero.envelope import (
 )
 from aero.geometry import AeroGeometry
 from aero.kernel_cache import compile_pending
-from aero.mesh import Grid
+from aero.mesh import Grid, build_mesh
 from aero.propeller import flight_condition_velocity, propeller_frame
+from aero.propeller import solve as solve_propeller
 from aero.threads import configure as configure_threads
 from aero.threads import single_thread_env
 
@@ -87,11 +88,13 @@ _FIELDS = {
     "prop_force": (("propeller", "axis"), "N"), "prop_moment": (("propeller", "axis"), "N m"),
     "prop_rpm": (("propeller",), "rev/min"), "prop_power": (("propeller",), "W"),
 }
-#: Seconds a worker compiles the solver kernels before its first condition, where numba's
-#: cache lacks them (a 2-core AMD EPYC, 2026-12-21, both workers compiling at once: 25-35 s).
-WORKER_COMPILE_S = 30
-#: The largest kernels a worker process (one numba thread) compiles on its first condition.
-_WORKER_KERNELS = (bem_kernel.solve_rows, panel.projected_influence)
+#: Seconds the workers compile the solver kernels before their first conditions, where
+#: numba's cache lacks them (a 2-core AMD EPYC, 2026-12-22, the two largest kernels compiled
+#: at once in two workers, ``warm_up``: ~8-12 s; 2026-12-21, each worker compiling all: 25-35 s).
+WORKER_COMPILE_S = 12
+#: The largest kernels a worker process (one numba thread) compiles on its first condition,
+#: by the part of the solver that ``warm_up`` compiles them with.
+_WORKER_KERNELS = {"propeller": bem_kernel.solve_rows, "panel": panel.projected_influence}
 _WORKER_ENV = {**single_thread_env(),  # one numba and one BLAS thread per worker process
                # glibc malloc: the per-condition arrays (0.1-6 MB) come from the heap, which
                # is kept, instead of fresh mmap pages that fault in at every condition
@@ -208,8 +211,9 @@ def _worker_init(parent_pid: int) -> None:
 
 
 @contextmanager
-def _executor(executor: Executor | None, workers: int):
-    """(submit, window): the executor's submit and how many tasks to keep in flight."""
+def _executor(executor: Executor | None, workers: int, wait_on_exit: bool = True):
+    """(submit, window): the executor's submit and how many tasks to keep in flight; without
+    ``wait_on_exit`` a pool's processes leave in the background (after their tasks)."""
     if executor is not None:
         yield executor.submit, None
         return
@@ -232,18 +236,54 @@ def _executor(executor: Executor | None, workers: int):
     try:
         yield submit, 4 * workers
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        pool.shutdown(wait=wait_on_exit, cancel_futures=True)
 
 
 def compile_notice(log: Callable[[str], None]) -> bool:
     """Log that the workers compile the solver kernels first (the progress bar stands still
     meanwhile) when numba's cache lacks them (``aero.kernel_cache.compile_pending``); returns
     whether it did."""
-    if not any(compile_pending(k) for k in _WORKER_KERNELS):
+    if not any(compile_pending(k) for k in _WORKER_KERNELS.values()):
         return False
-    log(f"compiling the solver kernels in each worker (first run only, ~{WORKER_COMPILE_S} s "
+    log(f"compiling the solver kernels in the workers (first run only, ~{WORKER_COMPILE_S} s "
         "before the first conditions are done)")
     return True
+
+
+def warm_up_parts() -> tuple[str, ...]:
+    """The ``warm_up`` parts whose kernel numba's cache lacks (``compile_pending``): what a
+    local pool's build compiles before its first conditions."""
+    return tuple(part for part, k in _WORKER_KERNELS.items() if compile_pending(k))
+
+
+def warm_up(part: str, job: Job) -> str:
+    """Compile one part of the solver kernels into numba's cache in this process: "propeller"
+    the blade-element kernel (a power-matched solve of the job's first rotor), "panel" the
+    panel influence kernel (the job's mesh without slipstream edges); returns ``part``.
+
+    A local build with a fresh cache runs the parts in processes of their own before its
+    workers start (``build_database``): two compile the two largest kernels at once (~6 s
+    each on a 2-core AMD EPYC), where each worker's first condition compiled both, one after
+    the other; and the workers then start as from a warm cache, whose last bits they give
+    (numpy's last bits depend on where a process's heap put its arrays: a worker that compiled
+    gave others than one that loaded, in ~1e-16 of a load)."""
+    import numba
+
+    if part not in _WORKER_KERNELS:
+        raise ValueError(f"warm_up: unknown part {part!r}; expected one of "
+                         f"{', '.join(_WORKER_KERNELS)}")
+    geometry, models, _ = _models(job)
+    before = numba.get_num_threads()  # as ``solve_task``: the kernels a condition calls
+    numba.set_num_threads(1)
+    try:
+        if part == "propeller" and models and models[0].propeller.engine is not None:
+            solve_propeller(models[0], np.array([[10.0, 0.0, 0.0]]), throttle=0.5)
+        elif part == "panel":
+            panel.MeshInfluence.of(build_mesh(geometry, Grid.parse(job.settings.grid), (),
+                                              reference_edges(geometry)))
+    finally:
+        numba.set_num_threads(before)
+    return part
 
 
 # --------------------------------------------------------------------------- scheduling
@@ -518,6 +558,12 @@ def build_database(geometry: AeroGeometry, envelope: Envelope, out: str | Path, 
     pending: dict[Future, tuple] = {}
     parts: dict[int, dict[int, dict]] = {}
     try:
+        warm = warm_up_parts() if executor is None and tasks else ()
+        if warm:  # a fresh cache: the kernels compiled first, in processes of their own
+            # (``warm_up``), which leave while the workers start
+            with _executor(None, min(len(warm), workers), wait_on_exit=False) as (submit, _):
+                for fut in [submit(warm_up, part, job) for part in warm]:
+                    fut.result()
         with _executor(executor, workers) as (submit, window):
             todo = list(reversed(tasks))
             while todo or pending:

@@ -291,11 +291,46 @@ def test_the_build_says_when_its_workers_compile(monkeypatch):
     said: list[str] = []
     monkeypatch.setattr(D, "compile_pending", lambda k: k is D.panel.projected_influence)
     assert D.compile_notice(said.append)
-    assert said == [f"compiling the solver kernels in each worker (first run only, "
+    assert said == [f"compiling the solver kernels in the workers (first run only, "
                     f"~{D.WORKER_COMPILE_S} s before the first conditions are done)"]
     monkeypatch.setattr(D, "compile_pending", lambda k: False)
     assert not D.compile_notice(said.append)
     assert len(said) == 1
+
+
+def test_warm_up_parts_are_the_kernels_the_cache_lacks(monkeypatch, twing):
+    """A local build compiles the kernels its cache lacks first (``warm_up``: the
+    blade-element kernel and the panel influence kernel, one part a process), and nothing
+    where the cache has them; an unknown part is refused by name."""
+    from aero import database as D
+
+    monkeypatch.setattr(D, "compile_pending", lambda k: True)
+    assert D.warm_up_parts() == ("propeller", "panel")
+    monkeypatch.setattr(D, "compile_pending", lambda k: k is D.panel.projected_influence)
+    assert D.warm_up_parts() == ("panel",)
+    monkeypatch.setattr(D, "compile_pending", lambda k: False)
+    assert D.warm_up_parts() == ()
+    settings = CaseSettings(grid="coarse")
+    job = D.Job("warm-up-test", twing.aero, settings, D.deflection_axis(twing.aero, settings))
+    with pytest.raises(ValueError, match="unknown part 'wing'; expected one of propeller, panel"):
+        D.warm_up("wing", job)
+    assert D.warm_up("panel", job) == "panel"  # compiled or loaded: the same kernel
+
+
+def test_a_build_in_a_fresh_numba_cache_equals_one_in_a_warm_cache(tiny, reference, tmp_path):
+    """Bit for bit: a fresh install's first build (its kernels compiled first, in processes
+    of their own: ``aero.database.warm_up``) and every later one. Before, a worker that
+    compiled the panel influence kernel itself gave other last bits than one that loaded it
+    from numba's cache (1e-16 .. 1e-14 of a load, 2026-12-22)."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    said = []
+    for run in ("cold", "warm"):
+        done = subprocess.run(_build_cli(tiny, tmp_path / f"{run}.nc"), capture_output=True,
+                              text=True, timeout=600, env=env)
+        assert done.returncode == 0, done.stderr
+        said.append("compiling the solver kernels" in done.stderr)
+    assert said == [True, False]
+    assert _sha(tmp_path / "cold.nc") == _sha(tmp_path / "warm.nc") == _sha(reference)
 
 
 def test_dask_build_is_identical(tiny, reference, tmp_path):
