@@ -90,7 +90,7 @@ _FIELDS = {
 }
 #: Seconds the workers compile the solver kernels before their first conditions, where
 #: numba's cache lacks them (a 2-core AMD EPYC, 2026-12-22, the two largest kernels compiled
-#: at once in two workers, ``warm_up``: ~8-12 s; 2026-12-21, each worker compiling all: 25-35 s).
+#: at once in two processes, ``warm_up``: ~10-14 s; 2026-12-21, each worker all: 25-35 s).
 WORKER_COMPILE_S = 12
 #: The largest kernels a worker process (one numba thread) compiles on its first condition,
 #: by the part of the solver that ``warm_up`` compiles them with.
@@ -264,9 +264,9 @@ def warm_up(part: str, job: Job) -> str:
     A local build with a fresh cache runs the parts in processes of their own before its
     workers start (``build_database``): two compile the two largest kernels at once (~6 s
     each on a 2-core AMD EPYC), where each worker's first condition compiled both, one after
-    the other; and the workers then start as from a warm cache, whose last bits they give
-    (numpy's last bits depend on where a process's heap put its arrays: a worker that compiled
-    gave others than one that loaded, in ~1e-16 of a load)."""
+    the other; and the workers then load them as from a warm cache, and give its bits (a
+    worker that compiled the panel influence kernel, ``parallel`` and ``fastmath``, itself
+    computed other last bits than one that loaded it: 1e-16-1e-14 of a load)."""
     import numba
 
     if part not in _WORKER_KERNELS:
