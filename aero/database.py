@@ -264,9 +264,7 @@ def warm_up(part: str, job: Job) -> str:
     A local build with a fresh cache runs the parts in processes of their own before its
     workers start (``build_database``): two compile the two largest kernels at once (~6 s
     each on a 2-core AMD EPYC), where each worker's first condition compiled both, one after
-    the other; and the workers then load them as from a warm cache, and give its bits (a
-    worker that compiled the panel influence kernel, ``parallel`` and ``fastmath``, itself
-    computed other last bits than one that loaded it: 1e-16-1e-14 of a load)."""
+    the other; the workers then load them from the cache."""
     import numba
 
     if part not in _WORKER_KERNELS:

@@ -287,9 +287,10 @@ class Block(NamedTuple):
 @nb.njit(**JIT, inline="always", fastmath=True)
 def _fill_row(buf, s, is_leg, row, blk):
     """buf[:, s, :n]: the filament ``row`` (a leg or a segment: ``is_leg``, a constant at
-    each call, so the loops have no branch) at the block's points, projected on their
-    directions (one and two directions have loops of their own, which the compiler
-    vectorises)."""
+    each call, so the loops have no branch) at the block's points, projected on their 1, 2
+    or 3 directions (``buf.shape[0]``; a loop of its own for each count, which the compiler
+    vectorises: a loop over the directions gave other last bits compiled in the process than
+    loaded from numba's cache)."""
     x0, x1, x2, dl, n = blk.x0, blk.x1, blk.x2, blk.dl, blk.n
     n_dir = buf.shape[0]
     if n_dir == 1:
@@ -304,22 +305,23 @@ def _fill_row(buf, s, is_leg, row, blk):
     else:
         for ii in range(n):
             c0, c1, c2, k = _term(is_leg, Point(x0[ii], x1[ii], x2[ii]), row)
-            for d in range(n_dir):
-                buf[d, s, ii] = k * _along(c0, c1, c2, dl, d, ii)
+            buf[0, s, ii] = k * _along(c0, c1, c2, dl, 0, ii)
+            buf[1, s, ii] = k * _along(c0, c1, c2, dl, 1, ii)
+            buf[2, s, ii] = k * _along(c0, c1, c2, dl, 2, ii)
 
 
 @nb.njit(**JIT, parallel=True, fastmath=True)
 def projected_influence(points, dirs, seg, leg, idx, wgt):
     """(P, D, M): the velocity induced by each unit ring (+ its wake) of a ``RingTerms``
     (``seg``, ``leg``, ``idx``, ``wgt``: its fields, as records may not nest in a parallel
-    loop's inputs) at each of M points ``points`` (3, M), projected on D unit directions per
-    point, ``dirs`` (D, 3, M) -- ring-major, i.e. the transpose of the influence matrix per
-    direction.
+    loop's inputs) at each of M points ``points`` (3, M), projected on D = 1, 2 or 3 unit
+    directions per point, ``dirs`` (D, 3, M) (``ring_influence`` checks D) -- ring-major,
+    i.e. the transpose of the influence matrix per direction.
 
     Blocks of points: every unique segment and leg is evaluated once per point, vectorised
-    over the block (structure-of-arrays points) and projected in the same loop (one and two
-    directions have loops of their own, which the compiler vectorises); then each ring's row
-    is the weighted sum of its six segment/leg rows (contiguous).
+    over the block (structure-of-arrays points) and projected in the same loop (each count
+    of directions has a loop of its own, which the compiler vectorises); then each ring's
+    row is the weighted sum of its six segment/leg rows (contiguous).
     """
     n_dir, m = dirs.shape[0], points.shape[1]
     n_seg, n_leg, n_ring = seg.ax.shape[0], leg.ax.shape[0], idx.shape[0]
@@ -358,7 +360,11 @@ def projected_influence(points, dirs, seg, leg, idx, wgt):
 
 
 def ring_influence(points, dirs, terms: RingTerms) -> np.ndarray:
-    """``projected_influence`` of the rings ``terms``."""
+    """``projected_influence`` of the rings ``terms`` at ``points`` (3, M) on ``dirs`` (D, 3,
+    M), D = 1, 2 or 3 directions per point."""
+    if not 1 <= dirs.shape[0] <= 3:
+        raise ValueError(f"ring_influence: {dirs.shape[0]} directions per point; the kernel "
+                         "projects on 1, 2 or 3")
     return projected_influence(points, dirs, terms.seg, terms.leg, terms.idx, terms.wgt)
 
 

@@ -319,9 +319,9 @@ def test_warm_up_parts_are_the_kernels_the_cache_lacks(monkeypatch, twing):
 
 def test_a_build_in_a_fresh_numba_cache_equals_one_in_a_warm_cache(tiny, reference, tmp_path):
     """Bit for bit: a fresh install's first build (its kernels compiled first, in processes
-    of their own: ``aero.database.warm_up``) and every later one. Before, a worker that
-    compiled the panel influence kernel itself gave other last bits than one that loaded it
-    from numba's cache (1e-16 .. 1e-14 of a load, 2026-12-22)."""
+    of their own: ``aero.database.warm_up``) and every later one. Until 2026-12-22 the panel
+    influence kernel gave other last bits compiled in a worker than loaded from numba's cache
+    (1e-16 .. 1e-14 of a load: tests/aero/test_panel_kernel.py)."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
     said = []
     for run in ("cold", "warm"):

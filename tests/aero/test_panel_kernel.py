@@ -11,6 +11,7 @@ consistency: projections on one, two or three directions per point are the same 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from aero.panel import SegmentTable, _packed, ring_influence
 
@@ -70,3 +71,54 @@ def test_one_two_and_three_directions_agree():
     np.testing.assert_allclose(one[0, 0], np.sum(v * d[0], axis=1), rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(two[0, 1], np.sum(v * d[1], axis=1), rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(two[0, 0], one[0, 0], rtol=1e-14, atol=1e-16)
+
+
+# a process that compiles the kernel, then one that loads it from the same cache: the same
+# bits for one, two and three directions per point (the mesh's and wakes' normal wash, the
+# bound velocities, the wing's induced velocity at the discs)
+_CACHED_SCRIPT = """
+import sys, numpy as np
+from aero import kernel_cache, panel
+from aero.cases import reference_edges
+from aero.mesh import Grid, build_mesh
+from twing_sim.vehicle.model import load_vehicle
+out = [kernel_cache.compile_pending(panel.projected_influence)]
+geometry = load_vehicle("twing").aero
+mesh = build_mesh(geometry, Grid.parse("coarse"), (), reference_edges(geometry))
+system = panel.PanelSystem.build(mesh, np.array([0.98, 0.0, 0.2]) / np.hypot(0.98, 0.2))
+rng = np.random.default_rng(7)
+pts = np.ascontiguousarray(np.array([p.position_m for p in geometry.propellers]).T)
+for n_dir in (1, 2, 3):
+    d = rng.normal(size=(n_dir, 3, pts.shape[1]))
+    out.append(panel.ring_influence(pts, np.ascontiguousarray(d), system.terms))
+np.savez(sys.argv[1], *out[1:])
+print(out[0])
+"""
+
+
+def test_compiled_and_cached_kernel_give_the_same_bits(tmp_path):
+    """The kernel compiled in a process and loaded from numba's cache by the next give the
+    same bits. They did not for three directions (the wing's velocity at the discs: 2e-16 in
+    one component) while a loop ran over the directions: a database built in a fresh cache
+    differed from every later one (docs/performance.md, 2026-12-22). More directions than
+    three are refused by name."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
+           "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(root)}
+    runs = []
+    for name in ("compiled", "cached"):
+        done = subprocess.run([sys.executable, "-c", _CACHED_SCRIPT, str(tmp_path / name)],
+                              env=env, cwd=root, capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr
+        with np.load(tmp_path / f"{name}.npz") as saved:
+            runs.append((done.stdout.strip(), [saved[f"arr_{k}"] for k in range(3)]))
+    assert [pending for pending, _ in runs] == ["True", "False"]
+    for n_dir, (a, b) in enumerate(zip(runs[0][1], runs[1][1], strict=True), start=1):
+        assert a.shape == (len(b), n_dir, 2) and np.array_equal(a, b), f"{n_dir} directions"
+    with pytest.raises(ValueError, match="4 directions per point; the kernel projects on 1, 2"):
+        ring_influence(np.zeros((3, 2)), np.zeros((4, 3, 2)), _packed(_ring()))
