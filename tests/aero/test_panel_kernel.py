@@ -5,10 +5,17 @@ Gamma, |V| = 2 sqrt(2) Gamma / (pi a) along the ring's axis (four straight segme
 Gamma/(4 pi h) (cos t1 - cos t2) each with h = a/2, t = 45 and 135 deg; Katz & Plotkin,
 Low-Speed Aerodynamics, Eq. 2.68); a semi-infinite leg, Gamma (1 + cos t)/(4 pi h) at
 distance h (Gamma/(4 pi h) abeam its start). Cores are zero here. And internal
-consistency: projections on one, two or three directions per point are the same numbers.
+consistency: projections on one, two or three directions per point are the same numbers,
+and the kernel compiled in a process gives the bits of the same kernel loaded from numba's
+cache.
 """
 
 from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -102,11 +109,6 @@ def test_compiled_and_cached_kernel_give_the_same_bits(tmp_path):
     one component) while a loop ran over the directions: a database built in a fresh cache
     differed from every later one (docs/performance.md, 2026-12-22). More directions than
     three are refused by name."""
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
     root = Path(__file__).resolve().parents[2]
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"),
            "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(root)}
