@@ -290,8 +290,9 @@ def _stored(entries: dict, key, build, too_much):
     return made
 
 
-def _mesh(geometry: AeroGeometry, grid: str, edges) -> tuple:
-    """The mesh for the slipstream edges and what its panel systems share."""
+def mesh_with_influence(geometry: AeroGeometry, grid: str, edges) -> tuple:
+    """(mesh, ``MeshInfluence``): the mesh for the slipstream edges and what its panel
+    systems share."""
     mesh = build_mesh(geometry, Grid.parse(grid), edges, reference_edges(geometry))
     return mesh, MeshInfluence.of(mesh)
 
@@ -318,7 +319,8 @@ def _panel_system(geometry: AeroGeometry, grid: str, edges, free_dir,
     if cache is None:
         mesh = build_mesh(geometry, Grid.parse(grid), edges, reference_edges(geometry))
         return mesh, PanelSystem.build(mesh, free_dir)
-    mesh, shared = cache.mesh((id(geometry), grid, edges), lambda: _mesh(geometry, grid, edges))
+    mesh, shared = cache.mesh((id(geometry), grid, edges),
+                              lambda: mesh_with_influence(geometry, grid, edges))
     return mesh, PanelSystem.build(mesh, free_dir, shared)
 
 

@@ -49,7 +49,13 @@ import numpy as np
 
 import aero
 from aero import bem_kernel, panel
-from aero.cases import CaseSettings, FlightCondition, SolveCache, reference_edges, solve_condition
+from aero.cases import (
+    CaseSettings,
+    FlightCondition,
+    SolveCache,
+    mesh_with_influence,
+    solve_condition,
+)
 from aero.envelope import (
     RATE_CASES,
     REGIMES,
@@ -64,7 +70,7 @@ from aero.envelope import (
 )
 from aero.geometry import AeroGeometry
 from aero.kernel_cache import compile_pending
-from aero.mesh import Grid, build_mesh
+from aero.mesh import Grid
 from aero.propeller import flight_condition_velocity, propeller_frame
 from aero.propeller import solve as solve_propeller
 from aero.threads import configure as configure_threads
@@ -239,11 +245,12 @@ def _executor(executor: Executor | None, workers: int, wait_on_exit: bool = True
         pool.shutdown(wait=wait_on_exit, cancel_futures=True)
 
 
-def compile_notice(log: Callable[[str], None]) -> bool:
+def compile_notice(log: Callable[[str], None], pending: tuple[str, ...] | None = None) -> bool:
     """Log that the workers compile the solver kernels first (the progress bar stands still
-    meanwhile) when numba's cache lacks them (``aero.kernel_cache.compile_pending``); returns
-    whether it did."""
-    if not any(compile_pending(k) for k in _WORKER_KERNELS.values()):
+    meanwhile) when numba's cache lacks them: ``pending``, the ``warm_up`` parts to compile
+    (default ``warm_up_parts()``, which reads the cache's index files); returns whether it
+    did."""
+    if not (warm_up_parts() if pending is None else pending):
         return False
     log(f"compiling the solver kernels in the workers (first run only, ~{WORKER_COMPILE_S} s "
         "before the first conditions are done)")
@@ -261,26 +268,19 @@ def warm_up(part: str, job: Job) -> str:
     the blade-element kernel (a power-matched solve of the job's first rotor), "panel" the
     panel influence kernel (the job's mesh without slipstream edges); returns ``part``.
 
-    A local build with a fresh cache runs the parts in processes of their own before its
-    workers start (``build_database``): two compile the two largest kernels at once (~6 s
-    each on a 2-core AMD EPYC), where each worker's first condition compiled both, one after
-    the other; the workers then load them from the cache."""
-    import numba
-
+    A local build with a fresh cache runs the parts in processes of their own, in its
+    workers' environment (one numba thread: the serial blade-element kernel they call),
+    before its workers start (``build_database``): two compile the two largest kernels at
+    once (~6 s each on a 2-core AMD EPYC), where each worker's first condition compiled both,
+    one after the other; the workers then load them from the cache."""
     if part not in _WORKER_KERNELS:
         raise ValueError(f"warm_up: unknown part {part!r}; expected one of "
                          f"{', '.join(_WORKER_KERNELS)}")
     geometry, models, _ = _models(job)
-    before = numba.get_num_threads()  # as ``solve_task``: the kernels a condition calls
-    numba.set_num_threads(1)
-    try:
-        if part == "propeller" and models and models[0].propeller.engine is not None:
-            solve_propeller(models[0], np.array([[10.0, 0.0, 0.0]]), throttle=0.5)
-        elif part == "panel":
-            panel.MeshInfluence.of(build_mesh(geometry, Grid.parse(job.settings.grid), (),
-                                              reference_edges(geometry)))
-    finally:
-        numba.set_num_threads(before)
+    if part == "propeller" and models and models[0].propeller.engine is not None:
+        solve_propeller(models[0], np.array([[10.0, 0.0, 0.0]]), throttle=0.5)
+    elif part == "panel":
+        mesh_with_influence(geometry, job.settings.grid, ())
     return part
 
 
@@ -546,8 +546,8 @@ def build_database(geometry: AeroGeometry, envelope: Envelope, out: str | Path, 
     log(f"aero database: {len(p.conditions)} conditions ({len(p.conditions) - n_done} to "
         f"solve), grid {grid}, model {model}, "
         + ("executor " + type(executor).__name__ if executor else f"{workers} workers"))
-    if executor is None and n_done < len(p.conditions):
-        compile_notice(log)
+    warm = warm_up_parts() if executor is None and tasks else ()  # what a fresh cache lacks
+    compile_notice(log, warm)
     from tqdm import tqdm
 
     bar = tqdm(total=len(p.conditions), initial=n_done, unit="cond", desc="aero database",
@@ -556,7 +556,6 @@ def build_database(geometry: AeroGeometry, envelope: Envelope, out: str | Path, 
     pending: dict[Future, tuple] = {}
     parts: dict[int, dict[int, dict]] = {}
     try:
-        warm = warm_up_parts() if executor is None and tasks else ()
         if warm:  # a fresh cache: the kernels compiled first, in processes of their own
             # (``warm_up``), which leave while the workers start
             with _executor(None, min(len(warm), workers), wait_on_exit=False) as (submit, _):
