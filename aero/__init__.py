@@ -9,4 +9,4 @@ Modules, in the order of the paper: ``geometry`` (input types), ``airfoil`` (sec
 ``plotting`` (the paper's figures).
 """
 
-SOLVER_VERSION = "0.4.3"
+SOLVER_VERSION = "0.4.4"

@@ -173,11 +173,16 @@ class EngineTable(NamedTuple):
 
 
 class PowerMatch(NamedTuple):
-    """Power matching: on or off (fixed speed) and the shaft-speed bracket, rad/s."""
+    """Power matching: on or off (fixed speed), the shaft-speed bracket, rad/s, and whether
+    the batch is seeded: each condition starts from a neighbouring problem's solution (its
+    shaft speed in ``Conditions.omega_radps``, its absorbed power, exponent and slope in
+    ``Outputs.power_W``, ``k``, ``dpdw`` and its elements' inflow angles and slopes in
+    ``Outputs.phi`` / ``slope``)."""
 
     enabled: bool
     omega_min_radps: float
     omega_max_radps: float
+    seeded: bool
 
 
 class PowerModel(NamedTuple):
@@ -198,7 +203,8 @@ class Outputs(NamedTuple):
     flag, disc-solve and residual-evaluation counts (N,); the inflow angles and last residual
     slopes dR/dphi (N, n_r, n_psi); the absorbed power's power-law exponent ``k`` and slope
     ``dpdw``, dP/domega in W s/rad (nan: none) (N,), read as the first guesses and written
-    back."""
+    back; the absorbed power ``power_W`` (N,), W, at the last solve (read as the seed's
+    power in a seeded match, ``PowerMatch.seeded``)."""
 
     store: bool
     force: np.ndarray
@@ -221,6 +227,7 @@ class Outputs(NamedTuple):
     slope: np.ndarray
     k: np.ndarray
     dpdw: np.ndarray
+    power_W: np.ndarray
 
 
 @nb.njit(**JIT, **NUMPY_ERRORS, inline="always")
@@ -662,7 +669,11 @@ def solve_batch(cond, match, eng, rotor, sec, settings, out):
     solutions, or a line when it is negative) against the exact engine curve; the root is
     kept bracketed (f = P_absorbed - P_avail < 0 at lo, > 0 at hi, so the operating point
     found is a stable one) and a model step outside the bracket is replaced by bisection.
-    Element solutions are warm-started from the previous iterate. ``out.n_solves`` counts
+    Element solutions are warm-started from the previous iterate; a seeded batch
+    (``match.seeded``) starts from a neighbouring problem's end instead of the first guess.
+    Where the next step is so short that the power law's curvature bounds the error of the
+    straight line through the last two solves to 1e-9 of the power, the totals and annulus
+    means are taken on that line there (not with ``out.store``). ``out.n_solves`` counts
     the disc solves per condition (``out.n_evals`` their residual evaluations). ``out.k``
     holds the first guess of the power-law exponent dln P/dln omega on entry (3: P ~ n^3
     at fixed advance ratio) and the last estimate on exit, and ``out.dpdw`` the first guess
@@ -679,6 +690,36 @@ def solve_batch_serial(cond, match, eng, rotor, sec, settings, out):
     solve_rows(0, cond.vel_mps.shape[0], cond, match, eng, rotor, sec, settings, out)
 
 
+@nb.njit(**JIT_INNER_NO_NRT, **NUMPY_ERRORS)
+def _keep(i, prev, out):
+    """Copy condition i's totals and annulus means from ``out`` into ``prev``
+    (``_extrapolate``'s layout)."""
+    n_r = out.v_mean.shape[1]
+    for a in range(3):
+        prev[a] = out.force[i, a]
+        prev[3 + a] = out.moment[i, a]
+    prev[6] = out.thrust[i]
+    prev[7] = out.torque[i]
+    for k in range(n_r):
+        prev[8 + k] = out.v_mean[i, k]
+        prev[8 + n_r + k] = out.vt_mean[i, k]
+
+
+@nb.njit(**JIT_INNER_NO_NRT, **NUMPY_ERRORS)
+def _extrapolate(i, t, prev, out):
+    """Condition i's totals and annulus means along the straight line from the previous
+    solve's (``prev``, ``_keep``) through the last one's (``out``), t of the way on beyond."""
+    n_r = out.v_mean.shape[1]
+    for a in range(3):
+        out.force[i, a] += t * (out.force[i, a] - prev[a])
+        out.moment[i, a] += t * (out.moment[i, a] - prev[3 + a])
+    out.thrust[i] += t * (out.thrust[i] - prev[6])
+    out.torque[i] += t * (out.torque[i] - prev[7])
+    for k in range(n_r):
+        out.v_mean[i, k] += t * (out.v_mean[i, k] - prev[8 + k])
+        out.vt_mean[i, k] += t * (out.vt_mean[i, k] - prev[8 + n_r + k])
+
+
 @nb.njit(**JIT, **NUMPY_ERRORS)
 def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
     """Conditions start..stop-1 of ``solve_batch`` on the calling thread (its arguments),
@@ -687,22 +728,30 @@ def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
     serial kernel (``solve_batch_serial``), one compiled layer less to optimise."""
     polar = Polar(np.empty(sec.cl.shape[1]), np.empty(sec.cd.shape[1]), sec.alpha0_rad,
                   sec.dalpha_rad)  # each condition's section rows (``_solve_condition``)
+    seeded = match.enabled and match.seeded
+    prev = np.empty(8 + 2 * rotor.r_m.shape[0])  # the previous solve's outputs (``_keep``)
     for i in range(start, stop):
         rpm_per_rad = _RPM_PER_RADPS
         x1 = cond.omega_radps[i]
-        # ``warm`` as np.bool_, not a literal: numba compiles a function once more for each
-        # literal value it is called with (the element loop twice, ~1 s of a fresh compile)
-        p1 = _solve_condition(i, x1, np.bool_(False), cond, rotor, sec, settings, out, polar)
-        out.omega[i] = x1
-        out.match_ok[i] = True
-        out.n_solves[i] = 1
-        if not match.enabled:
-            continue
         tau = min(max(cond.throttle[i], 0.0), 1.0)
         lo = match.omega_min_radps
         hi = match.omega_max_radps
         k = out.k[i]
-        slope = out.dpdw[i]  # a first guess (a coarser model's) or k |P| / omega
+        slope = out.dpdw[i]  # a first guess (a coarser model's or the seed's) or k |P| / omega
+        if seeded and slope == slope and slope != 0.0:
+            # the seed's power model (its power at its speed, exponent and slope) against
+            # this problem's engine curve: the first speed
+            x1 = _predict_speed(PowerModel(x1, out.power_W[i], k, slope), tau, lo, hi, eng)
+        # ``warm`` as np.bool_, not a literal: numba compiles a function once more for each
+        # literal value it is called with (the element loop twice, ~1 s of a fresh compile)
+        p1 = _solve_condition(i, x1, np.bool_(seeded), cond, rotor, sec, settings, out,
+                              polar)
+        out.omega[i] = x1
+        out.power_W[i] = p1
+        out.match_ok[i] = True
+        out.n_solves[i] = 1
+        if not match.enabled:
+            continue
         if not (slope == slope and slope != 0.0):
             slope = k * max(abs(p1), 1.0) / x1
         x0 = -1.0
@@ -713,6 +762,15 @@ def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
         f_prev = 1e300
         side = 0
         for _it in range(60):
+            if x0 > 0.0 and x0 != x1:
+                if p0 > 0.0 and p1 > 0.0:
+                    k = math.log(p1 / p0) / math.log(x1 / x0)
+                    # the power law through both solves (a secant step); the cap keeps
+                    # (omega/omega1)^k finite over the bracket (300^64 ~ 1e158); near zero
+                    # absorbed power k passes 8, which an earlier cap there made a slow
+                    # linear iteration of 5-17 disc solves
+                    k = min(max(k, 0.5), 64.0)
+                slope = (p1 - p0) / (x1 - x0)  # also at the end: the closest secant (a seed's)
             pa1 = _engine_power(x1 * rpm_per_rad, tau, eng)
             f1 = p1 - pa1
             if abs(f1) <= 1e-7 * (abs(p1) + abs(pa1) + 1.0):
@@ -733,29 +791,36 @@ def solve_rows(start, stop, cond, match, eng, rotor, sec, settings, out):
             if hi - lo < 1e-10 * hi:
                 ok = True
                 break
-            if x0 > 0.0 and x0 != x1:
-                if p0 > 0.0 and p1 > 0.0:
-                    k = math.log(p1 / p0) / math.log(x1 / x0)
-                    # the power law through both solves (a secant step); the cap keeps
-                    # (omega/omega1)^k finite over the bracket (300^64 ~ 1e158); near zero
-                    # absorbed power k passes 8, which an earlier cap there made a slow
-                    # linear iteration of 5-17 disc solves
-                    k = min(max(k, 0.5), 64.0)
-                slope = (p1 - p0) / (x1 - x0)
             x2 = _predict_speed(PowerModel(x1, p1, k, slope), tau, lo, hi, eng)
+            model_step = True
             if have_lo and have_hi and (abs(f1) > 0.5 * f_prev or not (lo < x2 < hi)):
                 # the model step is not converging fast: regula falsi on the bracket
                 x2 = (lo * fhi - hi * flo) / (fhi - flo)
+                model_step = False
             if not (lo < x2 < hi):
                 x2 = 0.5 * (lo + hi)
+                model_step = False
             if x2 == x1:
                 break
+            if (model_step and x0 > 0.0 and p0 > 0.0 and p1 > 0.0 and not out.store
+                    and 0.5 * k * abs(k - 1.0) * p1 * abs((x2 - x1) * (x2 - x0)) / (x1 * x1)
+                    <= 1e-9 * (abs(p1) + abs(pa1) + 1.0)):
+                # the last step is so short that the solution there is the straight line
+                # through the last two solves to 1e-9 of the power (its curvature, from the
+                # power law, bounds the line's error, and the secant slope's): extrapolated
+                _extrapolate(i, (x2 - x1) / (x1 - x0), prev, out)
+                out.omega[i] = x2
+                out.power_W[i] = out.torque[i] * x2
+                ok = True
+                break
+            _keep(i, prev, out)
             f_prev = abs(f1)
             x0, p0 = x1, p1
             x1 = x2
             p1 = _solve_condition(i, x1, np.bool_(True), cond, rotor, sec, settings, out,
                                   polar)
             out.omega[i] = x1
+            out.power_W[i] = p1
             out.n_solves[i] += 1
         out.match_ok[i] = ok
         out.k[i] = k

@@ -442,7 +442,7 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
     throttles = [tau[:, i] for i in range(len(models))]
     sols = solve_shared_all(models, [vel] * len(models), throttles, omega_body_radps=rates,
                             cg_m=cg, density_kgpm3=cond.density_kgpm3, cache=cache.propellers,
-                            mirror_of=partners)
+                            mirror_of=partners, seed_rows=True)
     slips = [P.slipstream_at(s, wing_distance(geometry, p), settings.slipstream_model)
              for s, p in zip(sols, props, strict=True)]
     edges = tuple(SlipstreamEdge(p.position_m[1], p.position_m[2], float(sl.edge_radius_m[0]))
@@ -467,7 +467,7 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
         sols = solve_shared_all(models, [vel - induced[:, i] for i in range(len(models))],
                                 throttles, omega_body_radps=rates, cg_m=cg,
                                 density_kgpm3=cond.density_kgpm3, cache=cache.propellers,
-                                mirror_of=partners)
+                                mirror_of=partners, seed_rows=True)
         slips = [P.slipstream_at(s, wing_distance(geometry, p), settings.slipstream_model)
                  for s, p in zip(sols, props, strict=True)]
         onset = _blown_onset(vel, rates, arms, wet, frames, props, slips)

@@ -150,6 +150,21 @@ def flight_condition_velocity(airspeed_mps, alpha_rad, beta_rad) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
+class MatchState:
+    """Where a power match ended, to seed a neighbouring problem's (``solve(seed=...)``): the
+    shaft speed, rad/s, the absorbed power there, W, its power-law exponent dln P/dln omega
+    and slope dP/domega, W s/rad (N,), and the elements' inflow angles, rad, and residual
+    slopes dR/dphi (N, n_r, n_psi)."""
+
+    omega_radps: np.ndarray
+    power_W: np.ndarray
+    k: np.ndarray
+    dpdw: np.ndarray
+    phi_rad: np.ndarray
+    slope: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
 class PropellerSolution:
     """Loads and flow of one propeller at N conditions (leading axis N everywhere).
 
@@ -186,6 +201,7 @@ class PropellerSolution:
     vortex_ring_fraction: np.ndarray
     converged: np.ndarray
     n_solves: np.ndarray | None = None
+    match_state: MatchState | None = None
     dT_dr_Npm: np.ndarray | None = None
     dFip_dr_Npm: np.ndarray | None = None
     v_axial_mps: np.ndarray | None = None
@@ -245,7 +261,7 @@ def _batch_size(velocity_body, *per_condition) -> int:
 
 def solve(model: PropellerModel, velocity_body_mps, *, rpm=None, throttle=None,
           omega_body_radps=(0.0, 0.0, 0.0), cg_m=(0.0, 0.0, 0.0), density_kgpm3=RHO0_KGPM3,
-          engine: EngineCurve | None = None, rpm_guess=None,
+          engine: EngineCurve | None = None, rpm_guess=None, seed: MatchState | None = None,
           store_elements: bool = False) -> PropellerSolution:
     """Solve the propeller at N conditions, at fixed ``rpm`` or power-matched at ``throttle``.
 
@@ -260,6 +276,9 @@ def solve(model: PropellerModel, velocity_body_mps, *, rpm=None, throttle=None,
         rpm_guess: first guess of the power-matched speed, rev/min. Without it a coarse
             (8 x 6 element) power match supplies the guess, the power-law exponent and the
             slope of the absorbed power.
+        seed: instead, the end of a neighbouring problem's power match (``MatchState``, N
+            rows: e.g. the same rotor at a slightly different flow or throttle): its power
+            model gives the first speed, and its element angles start the first solve.
         store_elements: keep the (N, n_r, n_psi) element loads and induced velocities.
     """
     if (rpm is None) == (throttle is None):
@@ -278,7 +297,15 @@ def solve(model: PropellerModel, velocity_body_mps, *, rpm=None, throttle=None,
             raise ValueError(f"propeller {prop.name!r} has no engine curve: give rpm= instead")
         tau = _as_batch(throttle, n)
         k0, dpdw0 = np.full(n, 3.0), None
-        if rpm_guess is not None:
+        if seed is not None and rpm_guess is not None:
+            raise ValueError("give at most one of rpm_guess= and seed=")
+        if seed is not None:
+            want = (n, model.n_radial, model.n_azimuth)
+            if seed.phi_rad.shape != want or seed.omega_radps.shape != (n,):
+                raise ValueError(f"seed: element angles {seed.phi_rad.shape} and speeds "
+                                 f"{seed.omega_radps.shape}, expected {want} and ({n},)")
+            omega0, k0, dpdw0 = seed.omega_radps, seed.k, seed.dpdw
+        elif rpm_guess is not None:
             omega0 = _as_batch(rpm_guess, n) / _RPM_PER_RADPS
         else:
             coarse = _coarse_model(model)
@@ -286,7 +313,7 @@ def solve(model: PropellerModel, velocity_body_mps, *, rpm=None, throttle=None,
                               tau, eng, False, k0.copy())
             omega0, k0, dpdw0 = pre.omega, pre.k, pre.dpdw
         out = _run_kernel(model, vel, omg, rho, cg_m, omega0, tau, eng, store_elements, k0,
-                          dpdw0)
+                          dpdw0, seed)
     omega = out.omega
     e1 = model.frame[0]
     rel = np.asarray(prop.position_m, float) - np.asarray(cg_m, float)
@@ -304,6 +331,8 @@ def solve(model: PropellerModel, velocity_body_mps, *, rpm=None, throttle=None,
         v_tangential_mps=out.vt if store_elements else None,
         vortex_ring_fraction=out.vrs_frac, converged=out.converged & out.match_ok,
         n_solves=out.n_solves,
+        match_state=None if rpm is not None else MatchState(
+            out.omega, out.power_W, out.k, out.dpdw, out.phi, out.slope),
     )
 
 
@@ -346,10 +375,10 @@ def _kernel_engine(eng: EngineCurve | None) -> bem_kernel.EngineTable:
 
 
 def _run_kernel(model: PropellerModel, vel, omg, rho, cg_m, omega0, tau, eng, store,
-                k0, dpdw0=None) -> bem_kernel.Outputs:
+                k0, dpdw0=None, seed: MatchState | None = None) -> bem_kernel.Outputs:
     """One call of the compiled batch kernel; returns its output arrays. ``k0`` and ``dpdw0``
     (default none: nan) are the power match's first guesses of the absorbed power's exponent
-    and slope (``bem_kernel.Outputs``)."""
+    and slope (``bem_kernel.Outputs``); ``seed`` a seeded match's start (``solve``)."""
     prop = model.propeller
     n = vel.shape[0]
     rotor, sec = _kernel_model(model)
@@ -357,7 +386,8 @@ def _run_kernel(model: PropellerModel, vel, omg, rho, cg_m, omega0, tau, eng, st
                                     - np.asarray(cg_m, float)))
     enabled = eng is not None
     rpm_hi = float(eng.rpm[-1]) * 1.5 if enabled else 1e6
-    match = bem_kernel.PowerMatch(enabled, 50.0 / _RPM_PER_RADPS, rpm_hi / _RPM_PER_RADPS)
+    match = bem_kernel.PowerMatch(enabled, 50.0 / _RPM_PER_RADPS, rpm_hi / _RPM_PER_RADPS,
+                                  enabled and seed is not None)
     cond = bem_kernel.Conditions(_w(omega0), np.zeros(n) if tau is None else _w(tau), _w(vel),
                                  _w(omg), _w(rho))
     settings = bem_kernel.Settings(MU0_PAS, 1.0 / SOUND_SPEED0_MPS, vortex_ring.VRS_G)
@@ -370,9 +400,10 @@ def _run_kernel(model: PropellerModel, vel, omg, rho, cg_m, omega0, tau, eng, st
         dF=np.zeros(el_shape), v=np.zeros(el_shape), vt=np.zeros(el_shape),
         omega=np.zeros(n), match_ok=np.zeros(n, dtype=np.bool_),
         n_solves=np.zeros(n, dtype=np.int64), n_evals=np.zeros(n, dtype=np.int64),
-        phi=np.zeros((n, n_r, n_psi)),
-        slope=np.zeros((n, n_r, n_psi)), k=_w(k0),
-        dpdw=np.full(n, np.nan) if dpdw0 is None else _w(dpdw0))
+        phi=np.zeros((n, n_r, n_psi)) if seed is None else _w(seed.phi_rad),
+        slope=np.zeros((n, n_r, n_psi)) if seed is None else _w(seed.slope), k=_w(k0),
+        dpdw=np.full(n, np.nan) if dpdw0 is None else _w(dpdw0),
+        power_W=np.zeros(n) if seed is None else _w(seed.power_W))
     batch_kernel()(cond, match, _kernel_engine(eng), rotor, sec, settings, out)
     return out
 

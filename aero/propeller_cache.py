@@ -11,6 +11,9 @@ the tuple (v_c . e1, |v_c in-plane|, omega in the turned frame, throttle, densit
 to ``KEY_DECIMALS`` decimals in SI units; the rounded values *are* the solver's inputs, so a
 solution is a function of its key alone and the same key always gives the same bits, whether
 solved now or found in a ``PropellerCache`` (results never depend on what was solved before).
+A condition's flow cases may start their power match from its fundamental's solution
+(``solve_shared_all(seed_rows=True)``): such a problem's key is (its problem, the seed's key),
+so it too names everything its solution depends on.
 The force and the moment about the hub are turned back by +phi; the moment about the CG is
 the hub moment plus (P - CG) x F. Scalars (rpm, thrust, torque, power, the azimuth-averaged
 disc velocities) are invariant.
@@ -24,12 +27,12 @@ checks the bound) and by the key rounding (1e-9 m/s, 1e-9 rad/s).
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
 from aero.geometry import Propeller, Rotation
-from aero.propeller import RHO0_KGPM3, PropellerModel, PropellerSolution, solve
+from aero.propeller import RHO0_KGPM3, MatchState, PropellerModel, PropellerSolution, solve
 from aero.vec import cross
 
 #: Decimals of the canonical inputs (m/s, rad/s, throttle, kg/m^3) that make a cache key.
@@ -43,13 +46,32 @@ _SCALARS = ("rpm", "thrust_N", "torque_Nm", "power_W", "v_axial_disc_mps",
 class PropellerCache:
     """Canonical solutions by key, per propeller model (a mutable memo, safe to share between
     threads; ``max_entries`` bounds it, oldest dropped first). ``hits`` / ``misses`` count
-    the look-ups."""
+    the look-ups. ``states`` keeps the last ``max_states`` solutions' match ends (their
+    batch's ``aero.propeller.MatchState`` and row), the seeds of their neighbours' problems
+    (a seed not kept is solved again: the same bits)."""
 
     max_entries: int = 100_000
+    max_states: int = 256
     entries: dict = field(default_factory=dict, repr=False)
+    states: dict = field(default_factory=dict, repr=False)
     hits: int = 0
     misses: int = 0
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def lookup_states(self, keys: list) -> dict:
+        """The kept match ends among ``keys``."""
+        with self._lock:
+            return {k: self.states[k] for k in keys if k in self.states}
+
+    def store_states(self, items: dict) -> None:
+        if self.max_states <= 0:
+            return
+        with self._lock:
+            for k, v in items.items():
+                self.states.pop(k, None)
+                if len(self.states) >= self.max_states:
+                    self.states.pop(next(iter(self.states)))
+                self.states[k] = v
 
     def lookup(self, keys: list) -> dict:
         """The cached entries among ``keys``."""
@@ -154,20 +176,74 @@ def _canonical(model: PropellerModel, velocity_body_mps, throttle, omega_body_ra
                       rho)
 
 
-def _solve_keys(todo: list, cg_m) -> dict:
-    """Entries (force, hub moment, ``_SCALARS``) of the canonical problems ``todo`` (keys of
-    one model): one batch solve."""
-    model = todo[0][0]
+def _plain(key: tuple) -> tuple:
+    """A key's canonical problem (model, inputs...): the key itself, or a seeded key's first
+    part (``_seeded_keys``)."""
+    return key[0] if _is_seeded(key) else key
+
+
+def _is_seeded(key: tuple) -> bool:
+    return isinstance(key[0], tuple)
+
+
+def _seeded_keys(keys: list) -> list:
+    """The keys of N rows whose rows 1.. start from row 0's solution: (problem, row 0's key),
+    so that a key still names everything its solution depends on. A row with row 0's problem
+    keeps row 0's key."""
+    return [keys[0]] + [keys[0] if k == keys[0] else (k, keys[0]) for k in keys[1:]]
+
+
+def _solve_keys(todo: list, cg_m, seed: MatchState | None = None) -> tuple[dict, dict]:
+    """Entries (force, hub moment, ``_SCALARS``) and match ends ((the batch's
+    ``MatchState``, row) each) of the problems ``todo`` (keys of one model; ``seed`` their
+    seeds' match ends, in order): one batch solve."""
+    model = _plain(todo[0])[0]
     e1, e2 = model.frame[0], model.frame[1]
     rel = np.asarray(model.propeller.position_m, float) - np.asarray(cg_m, float)
-    rows = np.array([k[1:] for k in todo])
+    rows = np.array([_plain(k)[1:] for k in todo])
     w = rows[:, 2:5] @ model.frame  # canonical omega and disc-centre velocity, body axes
     vc = rows[:, :1] * e1 + rows[:, 1:2] * e2
     sol = solve(model, vc - cross(w, rel), throttle=rows[:, 5], omega_body_radps=w, cg_m=cg_m,
-                density_kgpm3=rows[:, 6])
+                density_kgpm3=rows[:, 6], seed=seed)
     hub = sol.moment_body_Nm - cross(rel, sol.force_body_N)
-    return {k: (sol.force_body_N[j], hub[j], *(getattr(sol, s)[j] for s in _SCALARS))
-            for j, k in enumerate(todo)}
+    entries = {k: (sol.force_body_N[j], hub[j], *(getattr(sol, s)[j] for s in _SCALARS))
+               for j, k in enumerate(todo)}
+    state = sol.match_state
+    assert state is not None  # a power match's
+    return entries, {k: (state, j) for j, k in enumerate(todo)}
+
+
+def _solve_new(todo: list, cg_m, cache: PropellerCache) -> tuple[dict, dict]:
+    """Entries and match ends of the problems ``todo``: those without a seed first, then the
+    seeded ones, one batch per model each; a seed whose match end is no longer kept is
+    solved again (its key gives the same bits)."""
+    entries: dict = {}
+    states: dict = {}
+    for seeded in (False, True):
+        by_model: dict = {}
+        for k in todo:
+            if _is_seeded(k) == seeded:
+                by_model.setdefault(_plain(k)[0], []).append(k)
+        for keys in by_model.values():
+            seed = None
+            if seeded:
+                seeds = list(dict.fromkeys(k[1] for k in keys))
+                have = cache.lookup_states([s for s in seeds if s not in states])
+                have.update({s: states[s] for s in seeds if s in states})
+                lost = [s for s in seeds if s not in have]
+                if lost:
+                    have.update(_solve_keys(lost, cg_m)[1])
+                seed = _stack([have[k[1]] for k in keys])
+            got, ends = _solve_keys(keys, cg_m, seed)
+            entries.update(got)
+            states.update(ends)
+    return entries, states
+
+
+def _stack(rows: list[tuple[MatchState, int]]) -> MatchState:
+    """One ``MatchState`` of the rows ``rows`` ((batch state, row index) each)."""
+    return MatchState(*(np.stack([getattr(s, f.name)[j] for s, j in rows])
+                        for f in fields(MatchState)))
 
 
 def _assemble(c: _Canonical, found: dict) -> PropellerSolution:
@@ -201,7 +277,7 @@ def solve_shared(model: PropellerModel, velocity_body_mps, *, throttle, omega_bo
 
 def solve_shared_all(models, velocities_body_mps, throttles, *, omega_body_radps, cg_m,
                      density_kgpm3=RHO0_KGPM3, cache: PropellerCache | None = None,
-                     mirror_of=None) -> list[PropellerSolution]:
+                     mirror_of=None, seed_rows: bool = False) -> list[PropellerSolution]:
     """``solve_shared`` of several propellers at the same N conditions (the rates, CG and
     densities shared; a velocity (N, 3) and throttle (N,) each), their new canonical problems
     solved in one batch per solving model (a mirror-image pair: one), each problem once.
@@ -209,21 +285,24 @@ def solve_shared_all(models, velocities_body_mps, throttles, *, omega_body_radps
 
     Parameters: ``models`` the propellers' models; ``velocities_body_mps``, ``throttles``
     one per model; ``mirror_of`` one partner (or None) per model (``mirror_partners``),
-    default none."""
+    default none. ``seed_rows``: rows 1.. are small steps from row 0 (a condition's flow
+    cases), whose power matches start from row 0's solution (``aero.propeller.solve``'s
+    ``seed``): a seeded problem's key names its seed's, so a solution is still a function of
+    its key; a seeded match ends elsewhere inside the match tolerance than an unseeded one
+    would, and where an element's residual has several roots it starts from (and mostly
+    keeps) the root of row 0's."""
     cache = cache if cache is not None else PropellerCache()
     partners = mirror_of if mirror_of is not None else (None,) * len(models)
     canon = [_canonical(m, v, t, omega_body_radps, cg_m, density_kgpm3, p)
              for m, v, t, p in zip(models, velocities_body_mps, throttles, partners,
                                    strict=True)]
+    if seed_rows:
+        canon = [replace(c, keys=_seeded_keys(c.keys)) for c in canon]
     wanted = list(dict.fromkeys(k for c in canon for k in c.keys))
     found = cache.lookup(wanted)
     todo = [k for k in wanted if k not in found]
-    by_model: dict = {}
-    for k in todo:
-        by_model.setdefault(k[0], []).append(k)
-    new: dict = {}
-    for keys in by_model.values():
-        new.update(_solve_keys(keys, cg_m))
+    new, states = _solve_new(todo, cg_m, cache) if todo else ({}, {})
     found.update(new)
     cache.store(new, sum(len(c.keys) for c in canon) - len(todo))
+    cache.store_states(states)
     return [_assemble(c, found) for c in canon]

@@ -334,6 +334,87 @@ def test_power_match_from_a_given_rpm_guess(twing):
         np.testing.assert_allclose(sol.thrust_N, ref.thrust_N, rtol=1e-5, atol=1e-6)
 
 
+def test_seeded_match_starts_from_a_neighbouring_solution(twing):
+    """``seed``: a match started from a neighbour's end (``MatchState``: the same rotor 0.1
+    rad/s of roll rate, 0.02 of throttle or 0.5 m/s away, as a condition's flow cases are)
+    skips the coarse first-guess match and starts each element from the neighbour's angle:
+    the same operating point to the match's 1e-7 power tolerance, in fewer disc solves and
+    residual evaluations."""
+    prop = twing.aero.propellers[1]
+    model = P.discretise(prop)
+    vel = np.array([[0.0, 0.0, 6.1], [25.0, 0.0, 2.0], [12.0, 3.0, -4.0], [45.0, 0.0, 2.0]])
+    tau = np.array([0.57, 0.35, 0.8, 0.05])
+    base = P.solve(model, vel, throttle=tau, cg_m=twing.aero.cg_m)
+    assert base.match_state is not None
+    steps = {"roll rate": (vel, tau, [0.1, 0.0, 0.0]), "throttle": (vel, tau + 0.02, 0.0),
+             "speed": (vel + [0.5, 0.0, 0.0], tau, 0.0)}
+    for name, (v, t, rates) in steps.items():
+        kw = dict(throttle=t, omega_body_radps=rates, cg_m=twing.aero.cg_m)
+        plain = P.solve(model, v, **kw)
+        seeded = P.solve(model, v, seed=base.match_state, **kw)
+        assert seeded.converged.all(), name
+        np.testing.assert_allclose(seeded.rpm, plain.rpm, rtol=1e-6, err_msg=name)
+        np.testing.assert_allclose(seeded.thrust_N, plain.thrust_N, rtol=1e-6, err_msg=name)
+        avail = prop.engine.power_available_W(seeded.rpm, t)  # the kernel's test
+        mismatch = np.abs(seeded.power_W - avail) / (np.abs(seeded.power_W) + np.abs(avail) + 1)
+        assert mismatch.max() <= 1.1e-7, name
+        assert seeded.n_solves.sum() <= plain.n_solves.sum(), name
+    with pytest.raises(ValueError, match="seed"):
+        P.solve(model, vel[:2], throttle=0.5, seed=base.match_state)
+    with pytest.raises(ValueError, match="at most one"):
+        P.solve(model, vel, throttle=tau, seed=base.match_state, rpm_guess=5000.0)
+
+
+def test_seeded_match_needs_fewer_residual_evaluations(twing):
+    """The kernel's own counts (``Outputs.n_evals``): a seeded match of the roll-rate step
+    evaluates fewer residuals than the coarse-started one, the coarse match's included."""
+    prop = twing.aero.propellers[1]
+    model = P.discretise(prop)
+    vel = np.array([[0.0, 0.0, 6.1], [25.0, 0.0, 2.0], [12.0, 3.0, -4.0]])
+    n = vel.shape[0]
+    tau, rho, cg = np.array([0.57, 0.35, 0.8]), np.full(n, 1.225), np.zeros(3)
+    rates = np.tile([0.1, 0.0, 0.0], (n, 1))
+    coarse = P._run_kernel(P._coarse_model(model), vel, rates, rho, cg,
+                           np.full(n, 5000.0 / 60.0 * 2.0 * np.pi), tau, prop.engine, False,
+                           np.full(n, 3.0))
+    plain = P._run_kernel(model, vel, rates, rho, cg, coarse.omega, tau, prop.engine, False,
+                          coarse.k, coarse.dpdw)
+    base = P.solve(model, vel, throttle=tau).match_state
+    assert base is not None
+    seeded = P._run_kernel(model, vel, rates, rho, cg, base.omega_radps, tau, prop.engine,
+                           False, base.k, base.dpdw, base)
+    assert seeded.match_ok.all()
+    assert np.all(seeded.n_evals < plain.n_evals + coarse.n_evals)
+    assert seeded.n_evals.sum() < 0.8 * plain.n_evals.sum()
+
+
+def test_match_end_taken_on_the_line_through_the_last_two_solves_is_a_solution(twing):
+    """Where the match's last step is so short that the solution there lies on the straight
+    line through its last two disc solves to 1e-9 of the power (the power law's curvature
+    bounds the line's error), the kernel takes it from that line instead of solving again.
+    Over 200 random conditions a fixed-speed solve at each match's rpm gives its loads to
+    2e-8 of the largest (in 90 % of them: the others are flows where an element's residual
+    has several roots and a cold start finds another one; median 1e-9), and the power meets
+    the engine curve to the match's 1e-7 tolerance."""
+    prop = twing.aero.propellers[1]
+    model = P.discretise(prop)
+    rng = np.random.default_rng(1)
+    n = 200
+    speed, th, ph = rng.uniform(0, 35, n), rng.uniform(-np.pi, np.pi, n), rng.uniform(0, np.pi, n)
+    vel = np.c_[speed * np.cos(th), speed * np.sin(th) * np.cos(ph),
+                speed * np.sin(th) * np.sin(ph)]
+    tau = rng.uniform(0.0, 1.0, n)
+    matched = P.solve(model, vel, throttle=tau)
+    fixed = P.solve(model, vel, rpm=matched.rpm)
+    for name in ("thrust_N", "torque_Nm"):
+        a, b = getattr(matched, name), getattr(fixed, name)
+        d = np.abs(a - b) / np.abs(b).max()
+        assert np.quantile(d, 0.9) <= 2e-8 and np.median(d) <= 1e-9, name
+    avail = prop.engine.power_available_W(matched.rpm, tau)
+    mismatch = np.abs(matched.power_W - avail) / (np.abs(matched.power_W) + np.abs(avail) + 1.0)
+    assert mismatch.max() <= 1.1e-7
+
+
 def test_batch_equals_single_solutions(isolated):
     rng = np.random.default_rng(7)
     vel = rng.normal(0.0, 10.0, (5, 3))

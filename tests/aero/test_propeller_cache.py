@@ -147,3 +147,59 @@ def test_solving_the_pair_together_gives_each_propellers_own_solution():
                      "v_axial_disc_mps", "n_solves"):
             np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
     assert cache.misses == 7 and cache.hits == 1  # the symmetric row's problem solved once
+
+
+def _flow_cases(geom):
+    """A condition's rows as ``solve_condition`` passes them: the fundamental, then roll,
+    pitch and yaw rate steps of 0.1 rad/s and a throttle step of 0.02."""
+    vel = np.tile([14.0, 2.0, -5.0], (5, 1))
+    rates = np.zeros((5, 3))
+    rates[1, 0] = rates[2, 1] = rates[3, 2] = 0.1
+    taus = [np.array([0.6, 0.6, 0.6, 0.6, 0.62]), np.full(5, 0.6)]
+    return vel, rates, taus
+
+
+def test_seeded_rows_name_their_seed_and_a_lost_seed_is_solved_again():
+    """``seed_rows``: rows 1.. start their power match from row 0's solution. A seeded
+    problem's key names its seed's, so the results are a function of the inputs alone: the
+    same bits from a fresh cache, from one that holds the seeds' entries but has kept none of
+    their match ends (``max_states=0``: the seed is solved again), and from one that holds
+    them all (a second pass, in the wing's upwash, as ``solve_condition`` makes it, seeds its
+    own rows); and each row is the unseeded solution to the match's tolerance."""
+    geom = load_vehicle("twing").aero
+    models = tuple(P.discretise(p, 10, 12) for p in geom.propellers)
+    partners = mirror_partners(models)
+    vel, rates, taus = _flow_cases(geom)
+    upwash = [np.array([0.0, 0.0, -0.4]), np.array([0.0, 0.0, -0.3])]
+
+    def two_passes(cache):
+        first = solve_shared_all(models, [vel] * 2, taus, omega_body_radps=rates,
+                                 cg_m=geom.cg_m, cache=cache, mirror_of=partners,
+                                 seed_rows=True)
+        second = solve_shared_all(models, [vel - u for u in upwash], taus,
+                                  omega_body_radps=rates, cg_m=geom.cg_m, cache=cache,
+                                  mirror_of=partners, seed_rows=True)
+        return first + second
+
+    kept = PropellerCache()
+    ref = two_passes(kept)
+    assert len(kept.states) > 0
+    seeded_keys = [k for k in kept.entries if isinstance(k[0], tuple)]
+    assert seeded_keys and all(k[1] in kept.entries for k in seeded_keys)
+    forgetful = PropellerCache(max_states=0)
+    solve_shared_all(models, [vel[:1]] * 2, [t[:1] for t in taus],
+                     omega_body_radps=rates[:1], cg_m=geom.cg_m, cache=forgetful,
+                     mirror_of=partners)  # the seeds' entries, without their match ends
+    assert not forgetful.states
+    for cache in (None, forgetful, kept):
+        again = two_passes(cache)
+        for a, b in zip(ref, again, strict=True):
+            for name in ("force_body_N", "moment_body_Nm", "rpm", "power_W"):
+                np.testing.assert_array_equal(b.__dict__[name], a.__dict__[name], err_msg=name)
+    plain = [solve_shared(m, v, throttle=t, omega_body_radps=rates, cg_m=geom.cg_m,
+                          mirror_of=p)
+             for m, v, t, p in zip(models * 2, [vel] * 2 + [vel - u for u in upwash],
+                                   taus * 2, partners * 2, strict=True)]
+    for a, b in zip(ref, plain, strict=True):
+        np.testing.assert_allclose(a.rpm, b.rpm, rtol=1e-6)
+        np.testing.assert_allclose(a.thrust_N, b.thrust_N, rtol=1e-6)

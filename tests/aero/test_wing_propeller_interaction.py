@@ -123,7 +123,7 @@ def test_paper_model_reproduces_the_published_method_with_propellers(twing):
     # the twing in cruise (30 m/s, 7.3 deg, throttle 0.137, coarse grid): the loads of the code
     # before CaseSettings.model existed (main at cbaa8d5), to the power match's tolerance (its
     # 1e-7 on the power; solver 0.4.3's match, no longer clamping the power law's exponent at
-    # 8, stops elsewhere inside it: 7e-8 relative here) ...
+    # 8, stops elsewhere inside it: 7e-8 relative here, and 0.4.4's) ...
     r = solve_condition(twing.aero, FlightCondition(30.0, math.radians(7.3), 0.0, 0.137),
                         CaseSettings(grid="coarse", model="paper"))
     np.testing.assert_allclose(r.viscous_force_N[0, [0, 2]],
@@ -131,13 +131,13 @@ def test_paper_model_reproduces_the_published_method_with_propellers(twing):
     np.testing.assert_allclose(r.viscous_moment_Nm[0, 1], 6.074239074024972, rtol=2e-7)
     np.testing.assert_allclose(r.propeller_force_N[0, [0, 2]],
                                [16.422754823771342, -2.5545619347795516], rtol=2e-7)
-    # ... and solver 0.4.3's own values to the last bits (any change of the paper's model
-    # shows here)
+    # ... and solver 0.4.4's own values to the last bits (any change of the paper's model
+    # shows here; 0.4.4's seeded and extrapolated match ends moved 0.4.3's by <= 7.1e-11)
     np.testing.assert_allclose(r.viscous_force_N[0, [0, 2]],
-                               [32.31060271695181, -261.3819645046861], rtol=1e-12)
-    np.testing.assert_allclose(r.viscous_moment_Nm[0, 1], 6.074239040261951, rtol=1e-12)
+                               [32.31060271925152, -261.38196450515704], rtol=1e-12)
+    np.testing.assert_allclose(r.viscous_moment_Nm[0, 1], 6.074239040229224, rtol=1e-12)
     np.testing.assert_allclose(r.propeller_force_N[0, [0, 2]],
-                               [16.422757199189764, -2.5545619906452415], rtol=1e-12)
+                               [16.42275720149077, -2.5545619906993573], rtol=1e-12)
     d = solve_condition(twing.aero, FlightCondition(30.0, math.radians(7.3), 0.0, 0.137),
                         CaseSettings(grid="coarse"))
     assert d.propeller_force_N[0, 2] < r.propeller_force_N[0, 2]  # more normal force (up)
