@@ -380,6 +380,15 @@ def _blown_onset(vel, rates, arms, wet, frames, props, slips) -> np.ndarray:
     return onset
 
 
+def _control_points(arms, wet, frames, n_p: int) -> tuple:
+    """``_onset_points``' (arms, wet, frames) restricted to the P control points (the first P
+    of the 2P points): ``_blown_onset`` there gives the same values as its first P rows."""
+    m = int(np.searchsorted(wet, n_p))  # wet is sorted: the control points' come first
+    return (arms[:, :n_p], wet[:m],
+            tuple((t, s[:, :m], r_vec[:, :m], r[:, :m], swirl[:, :m])
+                  for t, s, r_vec, r, swirl in frames))
+
+
 def wing_induced_inflow(system: PanelSystem, gamma, geometry: AeroGeometry) -> np.ndarray:
     """Velocity (K, n_props, 3), m/s, that the lifting surfaces' vortex system (ring strengths
     ``gamma`` (K, P) on ``system``) induces at each propeller disc centre: the upwash ahead of
@@ -457,12 +466,12 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                                                            free_dir, cache))
     # onset at control points and bound midpoints for the k_flow flow cases
     arms, wet, frames = cache.onset_points(mesh, lambda: _onset_points(geometry, mesh, system))
-    onset = _blown_onset(vel, rates, arms, wet, frames, props, slips)
     n_p = mesh.n_panels
     if props and settings.model == "default":
         # the wing's upwash at the discs (issue 15): propellers and slipstreams solved again
         # in the inflow that the first solution's vortex system induces there (one pass)
-        gamma_1 = system.circulation(onset[:, :n_p])
+        gamma_1 = system.circulation(_blown_onset(vel, rates, *_control_points(
+            arms, wet, frames, n_p), props, slips))
         induced = wing_induced_inflow(system, gamma_1, geometry)
         sols = solve_shared_all(models, [vel - induced[:, i] for i in range(len(models))],
                                 throttles, omega_body_radps=rates, cg_m=cg,
@@ -470,7 +479,7 @@ def solve_condition(geometry: AeroGeometry, cond: FlightCondition,
                                 mirror_of=partners, seed_rows=True)
         slips = [P.slipstream_at(s, wing_distance(geometry, p), settings.slipstream_model)
                  for s, p in zip(sols, props, strict=True)]
-        onset = _blown_onset(vel, rates, arms, wet, frames, props, slips)
+    onset = _blown_onset(vel, rates, arms, wet, frames, props, slips)
     onset_cp, onset_mid = onset[:, :n_p], onset[:, n_p:]
     # control cases: fundamental onset, deflected normals
     n_ctrl = len(mesh.control_names)
