@@ -46,9 +46,9 @@ _SCALARS = ("rpm", "thrust_N", "torque_Nm", "power_W", "v_axial_disc_mps",
 class PropellerCache:
     """Canonical solutions by key, per propeller model (a mutable memo, safe to share between
     threads; ``max_entries`` bounds it, oldest dropped first). ``hits`` / ``misses`` count
-    the look-ups. ``states`` keeps the last ``max_states`` solutions' match ends (their
-    batch's ``aero.propeller.MatchState`` and row), the seeds of their neighbours' problems
-    (a seed not kept is solved again: the same bits)."""
+    the look-ups. ``states`` keeps the match ends of the last ``max_states`` unseeded
+    solutions (their batch's ``aero.propeller.MatchState`` and row), the seeds of their
+    conditions' flow cases (a seed not kept is solved again: the same bits)."""
 
     max_entries: int = 100_000
     max_states: int = 256
@@ -304,5 +304,5 @@ def solve_shared_all(models, velocities_body_mps, throttles, *, omega_body_radps
     new, states = _solve_new(todo, cg_m, cache) if todo else ({}, {})
     found.update(new)
     cache.store(new, sum(len(c.keys) for c in canon) - len(todo))
-    cache.store_states(states)
+    cache.store_states({k: v for k, v in states.items() if not _is_seeded(k)})  # the seeds
     return [_assemble(c, found) for c in canon]
