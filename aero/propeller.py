@@ -180,7 +180,8 @@ class PropellerSolution:
     per unit radius of all B blades at that azimuth, ``dFip_dr_Npm`` in-plane load per unit
     radius (positive opposing the rotation), ``v_axial_mps`` / ``v_tangential_mps`` the
     induced velocities at the blade. ``n_solves``: element solutions per condition (the
-    power-match cost).
+    power-match cost). ``match_state``: where the power match ended (``MatchState``; None at
+    fixed rpm), to seed a neighbouring problem's match (``solve(seed=...)``).
     ``vortex_ring_fraction``: share of elements whose momentum balance used the empirical
     vortex-ring/turbulent-wake model. ``converged``: every element and the power match
     converged.
